@@ -1,0 +1,1 @@
+"""Reading and writing scenes in other codes' formats."""
