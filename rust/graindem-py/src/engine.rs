@@ -257,7 +257,7 @@ impl Engine {
 
     #[getter]
     fn n(&self) -> usize {
-        self.sim.particles.len()
+        self.sim.particles().len()
     }
     #[getter]
     fn time(&self) -> f64 {
@@ -293,43 +293,43 @@ impl Engine {
     }
     #[getter]
     fn pair_count(&self) -> usize {
-        self.sim.neighbors().map_or(0, |l| l.pairs.len())
+        self.sim.pair_count()
     }
     #[getter]
     fn position<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_array2(py, &self.sim.particles.position)
+        to_array2(py, &self.sim.particles().position)
     }
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_array2(py, &self.sim.particles.velocity)
+        to_array2(py, &self.sim.particles().velocity)
     }
     #[getter]
     fn angular_velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_array2(py, &self.sim.particles.angular_velocity)
+        to_array2(py, &self.sim.particles().angular_velocity)
     }
     #[getter]
     fn force<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_array2(py, &self.sim.particles.force)
+        to_array2(py, &self.sim.particles().force)
     }
     #[getter]
     fn torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_array2(py, &self.sim.particles.torque)
+        to_array2(py, &self.sim.particles().torque)
     }
     #[getter]
     fn radius<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        to_array1(py, self.sim.particles.radius.clone())
+        to_array1(py, self.sim.particles().radius.clone())
     }
     #[getter]
     fn mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        to_array1(py, self.sim.particles.mass.clone())
+        to_array1(py, self.sim.particles().mass.clone())
     }
     #[getter]
     fn inertia<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        to_array1(py, self.sim.particles.inertia.clone())
+        to_array1(py, self.sim.particles().inertia.clone())
     }
     #[getter]
     fn material<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
-        to_array1(py, self.sim.particles.material.clone())
+        to_array1(py, self.sim.particles().material.clone())
     }
     #[getter]
     fn box_matrix<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {

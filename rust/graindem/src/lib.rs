@@ -31,6 +31,7 @@ pub mod neighbor;
 pub mod particles;
 pub mod periodic_box;
 pub mod simulation;
+mod workspace;
 
 pub use error::{Error, Result};
 pub use math::{Mat3, Real, Vec3};

@@ -2,6 +2,7 @@
 
 use crate::contact::{HertzKuwabaraKono, LinearSpringDashpot, NormalLaw, NormalModel};
 use crate::math::{Mat3, Vec3};
+use crate::neighbor::image_of;
 use crate::periodic_box::Boundary;
 use crate::simulation::Simulation;
 
@@ -47,31 +48,25 @@ pub struct Contact {
     pub spring: Vec3,
 }
 
-/// The overlapping pairs of the last force evaluation.
+/// The overlapping pairs of the last force evaluation, sorted by (i, j).
 pub fn contacts(sim: &Simulation) -> Vec<Contact> {
-    let Some(list) = sim.neighbors() else {
-        return Vec::new();
-    };
-    let p = &sim.particles;
-    let springs = sim.springs();
-    list.pairs
+    let p = sim.particles();
+    let periodic = sim.boundary().periodic();
+    sim.contact_records()
         .iter()
-        .zip(sim.pair_forces().iter())
-        .enumerate()
-        .filter(|(_, (_, f))| f.overlap > 0.0)
-        .map(|(k, (pr, f))| {
-            let mut branch = p.position[pr.i as usize] - p.position[pr.j as usize];
-            if let Boundary::Periodic(b) = sim.boundary() {
-                branch += b.image_offset(pr.image);
+        .map(|c| {
+            let mut branch = p.position[c.i as usize] - p.position[c.j as usize];
+            if let Some(b) = periodic {
+                branch += b.image_offset(image_of(c.image));
             }
             Contact {
-                i: pr.i,
-                j: pr.j,
+                i: c.i,
+                j: c.j,
                 branch,
-                overlap: f.overlap,
-                normal_force: f.normal_force,
-                force: f.force,
-                spring: springs.get(k).copied().unwrap_or_else(Vec3::zeros),
+                overlap: c.force.overlap,
+                normal_force: c.force.normal_force,
+                force: c.force.force,
+                spring: c.spring,
             }
         })
         .collect()
@@ -79,7 +74,7 @@ pub fn contacts(sim: &Simulation) -> Vec<Contact> {
 
 /// Energies of the current state.
 pub fn energies(sim: &Simulation) -> Energies {
-    let p = &sim.particles;
+    let p = sim.particles();
     let mut e = Energies::default();
     for i in 0..p.len() {
         if p.fixed[i] {
@@ -133,7 +128,7 @@ pub fn contact_stress(sim: &Simulation) -> Option<Mat3> {
 /// Kinetic stress (1/V) Σ m v ⊗ v of the fluctuating velocities.
 pub fn kinetic_stress(sim: &Simulation) -> Option<Mat3> {
     let b = sim.boundary().periodic()?;
-    let p = &sim.particles;
+    let p = sim.particles();
     let mut s = Mat3::zeros();
     for i in 0..p.len() {
         s += p.velocity[i] * p.velocity[i].transpose() * p.mass[i];
@@ -149,7 +144,7 @@ pub fn volume_fraction(sim: &Simulation) -> Option<f64> {
 
 /// Total linear momentum Σ m v of mobile particles.
 pub fn momentum(sim: &Simulation) -> Vec3 {
-    let p = &sim.particles;
+    let p = sim.particles();
     (0..p.len())
         .filter(|&i| !p.fixed[i])
         .map(|i| p.velocity[i] * p.mass[i])

@@ -1,129 +1,263 @@
-//! Neighbour search: a half list of candidate pairs (i < j, with the periodic image of j) whose
-//! surfaces are closer than a skin, rebuilt only when the motion since the last build could have
-//! brought a missed pair into contact.
+//! Neighbour search: for every particle, the list of particles whose surfaces are closer than a
+//! skin (a full list: each pair appears in the lists of both partners), rebuilt only when the
+//! motion since the last build could have brought a missed pair into contact.
 //!
 //! Rebuild criterion: with Δ the largest displacement of a particle relative to the affine field
 //! since the build and F = h h_build⁻¹ the box deformation since then, a pair further apart than
 //! r_i + r_j + skin at the build can touch only if 2Δ + ‖F − I‖ (2 r_max + skin) > skin.
 //!
-//! Candidates come from a [`CellList`] (bins no narrower than the interaction range 2 r_max +
-//! skin, in fractional coordinates so that a sheared box works too), or from all pairs when the
-//! box is too small for three bins a side or the scene has few particles. Pairs are sorted by
-//! (i, j): the force sum never depends on when, or by how many threads, the list was built.
+//! Candidates come from cells no narrower than the interaction range 2 r_max + skin, in
+//! fractional coordinates so that a sheared box works too; with few particles, or a box too small
+//! for three cells a side, all pairs are tested.
+//!
+//! Internal order. At each build the particles are sorted by the Morton index of their cell (ties
+//! by particle id), so that the particles of a cell, and mostly those of neighbouring cells, sit
+//! next to each other in memory: the force pass then walks memory nearly in order whatever the
+//! size of the scene. The caller keeps the particle arrays in this order ([`spatial_order`]
+//! returns the permutation) and translates back to particle ids at its boundary.
+//!
+//! Each pair {a, b} is described from the particle with the smaller id, a: branch vector
+//! l = x_a − x_b + h·image, and its test and force are always computed in that orientation, from
+//! either list, so both partners see exactly opposite results. Each list is sorted by the id of
+//! the partner: a particle's force is summed in a fixed order, independent of the internal order,
+//! of when the list was built, and of the number of threads.
 
 use rayon::prelude::*;
 
 use crate::error::{invalid, Result};
 use crate::math::{norm_bound, Mat3, Vec3};
-use crate::periodic_box::Boundary;
+use crate::periodic_box::{Boundary, PeriodicBox};
 
 /// Below this many particles the all-pairs search is used.
 const BRUTE_FORCE_BELOW: usize = 64;
 
-/// One candidate pair: branch vector l = x_i − x_j + h·image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub struct Pair {
-    pub i: u32,
+/// Index of the zero image in [`image_index`] (images are −1, 0 or 1 per axis).
+pub const ZERO_IMAGE: u32 = 13;
+const FIRST: u32 = 1 << 5;
+
+/// The 27 images (n_x, n_y, n_z) ∈ {−1, 0, 1}³, indexed by [`image_index`].
+pub fn image_index(image: [i32; 3]) -> u32 {
+    ((image[0] + 1) + 3 * (image[1] + 1) + 9 * (image[2] + 1)) as u32
+}
+
+/// Inverse of [`image_index`].
+pub fn image_of(index: u32) -> [i32; 3] {
+    let k = index as i32;
+    [k % 3 - 1, (k / 3) % 3 - 1, k / 9 - 1]
+}
+
+/// One entry of a particle's list: the partner (internal index) and the pair's image, plus
+/// whether the owner of the list is the pair's first particle a.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Entry {
     pub j: u32,
-    pub image: [i32; 3],
+    code: u32,
 }
 
-/// Binning of particles in cells no narrower than the interaction range.
+impl Entry {
+    fn new(j: u32, image: [i32; 3], owner_is_first: bool) -> Self {
+        let code = image_index(image) | if owner_is_first { FIRST } else { 0 };
+        Entry { j, code }
+    }
+
+    /// Index of the image of b relative to a, see [`image_index`].
+    #[inline(always)]
+    pub fn image(self) -> u32 {
+        self.code & (FIRST - 1)
+    }
+
+    /// True when the owner of the list is the pair's first particle a (the smaller id).
+    #[inline(always)]
+    pub fn owner_is_first(self) -> bool {
+        self.code & FIRST != 0
+    }
+}
+
+/// How candidates are found.
 #[derive(Debug, Clone)]
-pub struct CellList {
-    dims: [usize; 3],
-    periodic: bool,
-    cell_start: Vec<u32>,
-    members: Vec<u32>,
-    cell_of: Vec<u32>,
+enum Search {
+    AllPairs,
+    Cells {
+        dims: [usize; 3],
+        periodic: bool,
+        /// For every cell (x fastest), the range of internal indices of its particles.
+        start: Vec<u32>,
+        end: Vec<u32>,
+        cell_of: Vec<u32>,
+    },
 }
 
-impl CellList {
-    /// Bins the particles at fractional coordinates `s` (periodic, in [0,1)), or at positions
-    /// scaled into the bounding box (open).
-    fn build(coords: &[Vec3], dims: [usize; 3], periodic: bool) -> Self {
-        let n_cells = dims[0] * dims[1] * dims[2];
-        let cell_of: Vec<u32> = coords
-            .iter()
-            .map(|s| {
-                let mut c = [0usize; 3];
-                for a in 0..3 {
-                    let k = (s[a] * dims[a] as f64).floor() as isize;
-                    c[a] = k.clamp(0, dims[a] as isize - 1) as usize;
-                }
-                ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u32
-            })
-            .collect();
-        let mut cell_start = vec![0u32; n_cells + 1];
-        for &c in &cell_of {
-            cell_start[c as usize + 1] += 1;
+/// A spatial ordering of the particles, to be applied by the caller before [`NeighborList::build`].
+#[derive(Debug, Clone)]
+pub struct SpatialOrder {
+    /// `source[k]` is the current index of the particle that goes to place k.
+    pub source: Vec<u32>,
+    search: Search,
+    range: f64,
+}
+
+fn interleave(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | x << 32) & 0x1f00000000ffff;
+    x = (x | x << 16) & 0x1f0000ff0000ff;
+    x = (x | x << 8) & 0x100f00f00f00f00f;
+    x = (x | x << 4) & 0x10c30c30c30c30c3;
+    (x | x << 2) & 0x1249249249249249
+}
+
+fn morton(c: [usize; 3]) -> u64 {
+    interleave(c[0] as u64) | interleave(c[1] as u64) << 1 | interleave(c[2] as u64) << 2
+}
+
+fn bounding_box(position: &[Vec3]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::repeat(f64::INFINITY);
+    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+    for x in position {
+        lo = lo.inf(x);
+        hi = hi.sup(x);
+    }
+    (lo, hi)
+}
+
+/// The order in which the particles should be stored for the next build: by Morton index of
+/// their cell, then by id. `ids[k]` is the id of the particle at index k. Fails when a periodic
+/// box is narrower than twice the interaction range 2 r_max + skin.
+pub fn spatial_order(
+    position: &[Vec3],
+    radius: &[f64],
+    ids: &[u32],
+    boundary: &Boundary,
+    skin: f64,
+) -> Result<SpatialOrder> {
+    let n = position.len();
+    let r_max = radius.iter().cloned().fold(0.0, f64::max);
+    let range = 2.0 * r_max + skin;
+    let by_id = || {
+        let mut s: Vec<u32> = (0..n as u32).collect();
+        s.sort_unstable_by_key(|&k| ids[k as usize]);
+        s
+    };
+    let (dims, periodic, coords): ([usize; 3], bool, Vec<Vec3>) = match boundary {
+        Boundary::Periodic(b) => {
+            let w = b.perpendicular_widths();
+            let wmin = w.min();
+            if wmin <= 2.0 * range {
+                return Err(invalid(
+                    "box",
+                    format!(
+                        "is too small: its narrowest width {wmin:.6e} must exceed twice the \
+                         interaction range 2·(2 r_max + skin) = {:.6e}",
+                        2.0 * range
+                    ),
+                ));
+            }
+            let dims = [
+                (w[0] / range).floor() as usize,
+                (w[1] / range).floor() as usize,
+                (w[2] / range).floor() as usize,
+            ];
+            if n < BRUTE_FORCE_BELOW || dims.iter().any(|&d| d < 3) {
+                return Ok(SpatialOrder {
+                    source: by_id(),
+                    search: Search::AllPairs,
+                    range,
+                });
+            }
+            (
+                dims,
+                true,
+                position.par_iter().map(|x| b.fractional(x)).collect(),
+            )
         }
-        for k in 0..n_cells {
-            cell_start[k + 1] += cell_start[k];
+        Boundary::Open => {
+            if n < BRUTE_FORCE_BELOW {
+                return Ok(SpatialOrder {
+                    source: by_id(),
+                    search: Search::AllPairs,
+                    range,
+                });
+            }
+            let (lo, hi) = bounding_box(position);
+            let ext = hi - lo;
+            // At most ~8 cells per particle along the grid.
+            let cap = ((8 * n) as f64).cbrt().ceil().max(1.0);
+            let mut dims = [1usize; 3];
+            for a in 0..3 {
+                dims[a] = ((ext[a] / range).floor()).clamp(1.0, cap) as usize;
+            }
+            let coords = position
+                .iter()
+                .map(|x| {
+                    let mut s = Vec3::zeros();
+                    for a in 0..3 {
+                        s[a] = if ext[a] > 0.0 {
+                            (x[a] - lo[a]) / ext[a]
+                        } else {
+                            0.0
+                        };
+                    }
+                    s
+                })
+                .collect();
+            (dims, false, coords)
         }
-        let mut fill = cell_start.clone();
-        let mut members = vec![0u32; coords.len()];
-        for (p, &c) in cell_of.iter().enumerate() {
-            members[fill[c as usize] as usize] = p as u32;
-            fill[c as usize] += 1;
+    };
+    let cell = |s: &Vec3| {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let k = (s[a] * dims[a] as f64).floor() as isize;
+            c[a] = k.clamp(0, dims[a] as isize - 1) as usize;
         }
-        CellList {
+        c
+    };
+    let mut keys: Vec<(u64, u32, u32)> = coords
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| (morton(cell(s)), ids[k], k as u32))
+        .collect();
+    keys.par_sort_unstable();
+    let n_cells = dims[0] * dims[1] * dims[2];
+    let mut start = vec![0u32; n_cells];
+    let mut end = vec![0u32; n_cells];
+    let mut cell_of = vec![0u32; n];
+    let linear = |c: [usize; 3]| ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u32;
+    let source: Vec<u32> = keys.iter().map(|k| k.2).collect();
+    for (place, &k) in source.iter().enumerate() {
+        let c = linear(cell(&coords[k as usize]));
+        cell_of[place] = c;
+        if place == 0 || cell_of[place - 1] != c {
+            start[c as usize] = place as u32;
+        }
+        end[c as usize] = place as u32 + 1;
+    }
+    Ok(SpatialOrder {
+        source,
+        search: Search::Cells {
             dims,
             periodic,
-            cell_start,
-            members,
+            start,
+            end,
             cell_of,
-        }
-    }
-
-    fn coords_of(&self, cell: u32) -> [isize; 3] {
-        let c = cell as usize;
-        let x = c % self.dims[0];
-        let y = (c / self.dims[0]) % self.dims[1];
-        let z = c / (self.dims[0] * self.dims[1]);
-        [x as isize, y as isize, z as isize]
-    }
-
-    /// Calls `f` for every particle in the 27 cells around particle `p`'s cell.
-    fn for_each_near(&self, p: usize, mut f: impl FnMut(u32)) {
-        let c = self.coords_of(self.cell_of[p]);
-        for dz in -1..=1isize {
-            for dy in -1..=1isize {
-                for dx in -1..=1isize {
-                    let mut q = [c[0] + dx, c[1] + dy, c[2] + dz];
-                    let mut inside = true;
-                    for a in 0..3 {
-                        let d = self.dims[a] as isize;
-                        if self.periodic {
-                            q[a] = q[a].rem_euclid(d);
-                        } else if q[a] < 0 || q[a] >= d {
-                            inside = false;
-                        }
-                    }
-                    if !inside {
-                        continue;
-                    }
-                    let cell = ((q[2] as usize * self.dims[1] + q[1] as usize) * self.dims[0]
-                        + q[0] as usize) as usize;
-                    let (a, b) = (self.cell_start[cell], self.cell_start[cell + 1]);
-                    for &m in &self.members[a as usize..b as usize] {
-                        f(m);
-                    }
-                }
-            }
-        }
-    }
+        },
+        range,
+    })
 }
 
-/// The half neighbour list with its per-particle adjacency.
+/// Reorders `v` so that `v_new[k] = v_old[source[k]]`.
+pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, source: &[u32]) {
+    if v.is_empty() {
+        return;
+    }
+    let new: Vec<T> = source.par_iter().map(|&k| v[k as usize]).collect();
+    *v = new;
+}
+
+/// The full neighbour lists in compressed rows over the internal order.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
-    /// Candidate pairs, sorted by (i, j).
-    pub pairs: Vec<Pair>,
-    /// For particle p, `adjacency[offsets[p]..offsets[p+1]]` lists 2·pair (p is i) or
-    /// 2·pair + 1 (p is j), in increasing pair order.
+    /// Particle k's entries are `entries[offsets[k]..offsets[k+1]]`, sorted by partner id.
     pub offsets: Vec<u32>,
-    pub adjacency: Vec<u32>,
+    pub entries: Vec<Entry>,
     skin: f64,
     range: f64,
     reference: Vec<Vec3>,
@@ -132,22 +266,15 @@ pub struct NeighborList {
 }
 
 impl NeighborList {
-    /// Builds the list for `position` (already wrapped into a periodic box).
-    pub fn build(
-        position: &[Vec3],
-        radius: &[f64],
-        boundary: &Boundary,
-        skin: f64,
-    ) -> Result<Self> {
-        let mut list = NeighborList {
+    /// An empty list with the given skin.
+    pub fn new(skin: f64) -> Self {
+        NeighborList {
             skin,
             ..Default::default()
-        };
-        list.rebuild(position, radius, boundary)?;
-        Ok(list)
+        }
     }
 
-    /// Positions at the last build, mapped with the box since.
+    /// Positions at the last build (internal order), mapped with the box since.
     pub fn reference(&self) -> &[Vec3] {
         &self.reference
     }
@@ -172,178 +299,116 @@ impl NeighborList {
         self.skin
     }
 
-    /// Rebuilds in place.
-    pub fn rebuild(
+    /// The interaction range 2 r_max + skin of the last build.
+    pub fn range(&self) -> f64 {
+        self.range
+    }
+
+    /// Number of candidate pairs (each counted once).
+    pub fn pair_count(&self) -> usize {
+        self.entries.len() / 2
+    }
+
+    /// The entries of internal particle k.
+    #[inline(always)]
+    pub fn of(&self, k: usize) -> &[Entry] {
+        &self.entries[self.offsets[k] as usize..self.offsets[k + 1] as usize]
+    }
+
+    /// Builds the lists for particles already stored in `order` (see [`spatial_order`]);
+    /// `position` is wrapped into a periodic box, `ids[k]` is the id of internal particle k.
+    pub fn build(
         &mut self,
+        order: &SpatialOrder,
         position: &[Vec3],
         radius: &[f64],
+        ids: &[u32],
         boundary: &Boundary,
-    ) -> Result<()> {
+    ) {
         let n = position.len();
-        let r_max = radius.iter().cloned().fold(0.0, f64::max);
-        let range = 2.0 * r_max + self.skin;
-        self.range = range;
         let skin = self.skin;
-        let close = |i: usize, j: usize, d: &Vec3| {
-            let cut = radius[i] + radius[j] + skin;
-            d.norm_squared() < cut * cut
+        let periodic = boundary.periodic();
+        // The test of the pair {k, j}, always in the orientation of its first particle.
+        let entry = |k: usize, j: usize| -> Option<Entry> {
+            let first = ids[k] < ids[j];
+            let (a, b) = if first { (k, j) } else { (j, k) };
+            let (image, d) = match periodic {
+                Some(bx) => {
+                    let image = bx.minimum_image_shift(&position[a], &position[b]);
+                    (image, position[a] - position[b] + bx.image_offset(image))
+                }
+                None => ([0; 3], position[a] - position[b]),
+            };
+            let cut = radius[a] + radius[b] + skin;
+            (d.norm_squared() < cut * cut).then(|| Entry::new(j as u32, image, first))
         };
-        let per_particle: Vec<Vec<Pair>> = match boundary {
-            Boundary::Periodic(b) => {
-                let w = b.perpendicular_widths();
-                let wmin = w.min();
-                if wmin <= 2.0 * range {
-                    return Err(invalid(
-                        "box",
-                        format!(
-                            "is too small: its narrowest width {wmin:.6e} must exceed twice the \
-                             interaction range 2·(2 r_max + skin) = {:.6e}",
-                            2.0 * range
-                        ),
-                    ));
-                }
-                let dims = [
-                    (w[0] / range).floor() as usize,
-                    (w[1] / range).floor() as usize,
-                    (w[2] / range).floor() as usize,
-                ];
-                let pair_of = |i: usize, j: usize| {
-                    let image = b.minimum_image_shift(&position[i], &position[j]);
-                    let d = position[i] - position[j] + b.image_offset(image);
-                    close(i, j, &d).then_some(Pair {
-                        i: i as u32,
-                        j: j as u32,
-                        image,
-                    })
-                };
-                if n < BRUTE_FORCE_BELOW || dims.iter().any(|&d| d < 3) {
-                    (0..n)
-                        .into_par_iter()
-                        .map(|i| ((i + 1)..n).filter_map(|j| pair_of(i, j)).collect())
-                        .collect()
-                } else {
-                    let s: Vec<Vec3> = position.iter().map(|x| b.fractional(x)).collect();
-                    let cells = CellList::build(&s, dims, true);
-                    (0..n)
-                        .into_par_iter()
-                        .map(|i| {
-                            let mut v = Vec::new();
-                            cells.for_each_near(i, |j| {
-                                if (j as usize) > i {
-                                    if let Some(p) = pair_of(i, j as usize) {
-                                        v.push(p);
-                                    }
-                                }
-                            });
-                            v.sort_unstable();
-                            v
-                        })
-                        .collect()
-                }
-            }
-            Boundary::Open => {
-                let pair_of = |i: usize, j: usize| {
-                    let d = position[i] - position[j];
-                    close(i, j, &d).then_some(Pair {
-                        i: i as u32,
-                        j: j as u32,
-                        image: [0; 3],
-                    })
-                };
-                if n < BRUTE_FORCE_BELOW {
-                    (0..n)
-                        .map(|i| ((i + 1)..n).filter_map(|j| pair_of(i, j)).collect())
-                        .collect()
-                } else {
-                    let (lo, hi) = bounding_box(position);
-                    let ext = hi - lo;
-                    // At most ~8 cells per particle along the grid.
-                    let cap = ((8 * n) as f64).cbrt().ceil().max(1.0);
-                    let mut dims = [1usize; 3];
-                    for a in 0..3 {
-                        dims[a] = ((ext[a] / range).floor()).clamp(1.0, cap) as usize;
+        let chunk = 512usize;
+        let parts: Vec<(Vec<u32>, Vec<Entry>)> = (0..n.div_ceil(chunk))
+            .into_par_iter()
+            .map(|c| {
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut out = Vec::with_capacity(16 * (hi - lo));
+                for k in lo..hi {
+                    let before = out.len();
+                    match &order.search {
+                        Search::AllPairs => {
+                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| entry(k, j)))
+                        }
+                        Search::Cells {
+                            dims,
+                            periodic,
+                            start,
+                            end,
+                            cell_of,
+                        } => for_each_cell_near(dims, *periodic, cell_of[k], |c| {
+                            let (s, e) = (start[c] as usize, end[c] as usize);
+                            out.extend((s..e).filter(|&j| j != k).filter_map(|j| entry(k, j)));
+                        }),
                     }
-                    let s: Vec<Vec3> = position
-                        .iter()
-                        .map(|x| {
-                            let mut s = Vec3::zeros();
-                            for a in 0..3 {
-                                s[a] = if ext[a] > 0.0 {
-                                    (x[a] - lo[a]) / ext[a]
-                                } else {
-                                    0.0
-                                };
-                            }
-                            s
-                        })
-                        .collect();
-                    let cells = CellList::build(&s, dims, false);
-                    (0..n)
-                        .into_par_iter()
-                        .map(|i| {
-                            let mut v = Vec::new();
-                            cells.for_each_near(i, |j| {
-                                if (j as usize) > i {
-                                    if let Some(p) = pair_of(i, j as usize) {
-                                        v.push(p);
-                                    }
-                                }
-                            });
-                            v.sort_unstable();
-                            v
-                        })
-                        .collect()
+                    out[before..].sort_unstable_by_key(|e| ids[e.j as usize]);
+                    counts.push((out.len() - before) as u32);
                 }
+                (counts, out)
+            })
+            .collect();
+        self.offsets.clear();
+        self.offsets.reserve(n + 1);
+        self.offsets.push(0);
+        self.entries.clear();
+        for (counts, out) in parts {
+            for c in counts {
+                let last = *self.offsets.last().expect("starts with 0");
+                self.offsets.push(last + c);
             }
-        };
-        self.pairs.clear();
-        for v in per_particle {
-            self.pairs.extend(v);
+            self.entries.extend_from_slice(&out);
         }
-        self.build_adjacency(n);
+        self.range = order.range;
         self.reference.clear();
         self.reference.extend_from_slice(position);
-        self.reference_h = boundary.periodic().map(|b| *b.h());
+        self.reference_h = periodic.map(|b| *b.h());
         self.builds += 1;
-        Ok(())
     }
 
-    fn build_adjacency(&mut self, n: usize) {
-        let mut offsets = vec![0u32; n + 1];
-        for p in &self.pairs {
-            offsets[p.i as usize + 1] += 1;
-            offsets[p.j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            offsets[k + 1] += offsets[k];
-        }
-        let mut fill = offsets.clone();
-        let mut adjacency = vec![0u32; 2 * self.pairs.len()];
-        for (k, p) in self.pairs.iter().enumerate() {
-            adjacency[fill[p.i as usize] as usize] = 2 * k as u32;
-            fill[p.i as usize] += 1;
-            adjacency[fill[p.j as usize] as usize] = 2 * k as u32 + 1;
-            fill[p.j as usize] += 1;
-        }
-        // Each particle's entries are already in increasing pair order.
-        self.offsets = offsets;
-        self.adjacency = adjacency;
+    /// Continues the build count of the list this one replaces.
+    pub fn count_builds_from(&mut self, old: &NeighborList) {
+        self.builds += old.builds;
     }
 
-    /// Applies the affine map of a deforming box to the reference positions, so that the
-    /// displacement test measures motion relative to the affine field.
-    pub fn map_reference(&mut self, map: &Mat3) {
-        self.reference.par_iter_mut().for_each(|x| *x = map * *x);
+    /// Replaces the reference positions (a restart rebuilds from the checkpoint's reference and
+    /// then restores it).
+    pub fn set_reference(&mut self, reference: Vec<Vec3>) {
+        self.reference = reference;
     }
 
-    /// True when the list may have missed a pair (criterion in the module doc).
-    pub fn needs_rebuild(&self, position: &[Vec3], boundary: &Boundary) -> bool {
-        let max_d2 = position
-            .par_iter()
-            .zip(self.reference.par_iter())
-            .with_min_len(1024)
-            .map(|(x, r)| (x - r).norm_squared())
-            .reduce(|| 0.0, f64::max);
+    /// Mutable access to the reference positions, for the fused drift pass.
+    pub fn reference_mut(&mut self) -> &mut [Vec3] {
+        &mut self.reference
+    }
+
+    /// True when the list may have missed a pair, given the largest squared displacement since
+    /// the build (criterion in the module doc).
+    pub fn needs_rebuild(&self, max_displacement2: f64, boundary: &Boundary) -> bool {
         let strain = match (boundary.periodic(), self.reference_h) {
             (Some(b), Some(h0)) => match h0.try_inverse() {
                 Some(inv) => norm_bound(&(b.h() * inv - Mat3::identity())),
@@ -351,40 +416,105 @@ impl NeighborList {
             },
             _ => 0.0,
         };
-        2.0 * max_d2.sqrt() + strain * self.range > self.skin
+        2.0 * max_displacement2.sqrt() + strain * self.range > self.skin
+    }
+
+    /// Finds the entry of internal particle k whose partner has id `partner` (`id_of` maps
+    /// internal indices to ids).
+    pub fn find(&self, k: usize, partner: u32, id_of: &[u32]) -> Option<usize> {
+        let list = self.of(k);
+        list.binary_search_by_key(&partner, |e| id_of[e.j as usize])
+            .ok()
+            .map(|at| self.offsets[k] as usize + at)
     }
 }
 
-fn bounding_box(position: &[Vec3]) -> (Vec3, Vec3) {
-    let mut lo = Vec3::repeat(f64::INFINITY);
-    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
-    for x in position {
-        lo = lo.inf(x);
-        hi = hi.sup(x);
+/// Calls `f` with the linear index of each of the 27 cells around `cell` (those inside the grid
+/// when it is not periodic).
+fn for_each_cell_near(dims: &[usize; 3], periodic: bool, cell: u32, mut f: impl FnMut(usize)) {
+    let c = cell as usize;
+    let cx = (c % dims[0]) as isize;
+    let cy = ((c / dims[0]) % dims[1]) as isize;
+    let cz = (c / (dims[0] * dims[1])) as isize;
+    for dz in -1..=1isize {
+        for dy in -1..=1isize {
+            for dx in -1..=1isize {
+                let mut q = [cx + dx, cy + dy, cz + dz];
+                let mut inside = true;
+                for a in 0..3 {
+                    let d = dims[a] as isize;
+                    if periodic {
+                        q[a] = q[a].rem_euclid(d);
+                    } else if q[a] < 0 || q[a] >= d {
+                        inside = false;
+                    }
+                }
+                if inside {
+                    f((q[2] as usize * dims[1] + q[1] as usize) * dims[0] + q[0] as usize);
+                }
+            }
+        }
     }
-    (lo, hi)
 }
 
-/// Carries per-pair values (the tangential springs) from an old list to a new one: both are
-/// sorted by (i, j), and a pair's value survives when the pair is in both.
-pub fn carry_over<T: Copy + Default>(old: &[Pair], old_values: &[T], new: &[Pair]) -> Vec<T> {
-    let mut out = vec![T::default(); new.len()];
-    let mut a = 0;
-    for (b, p) in new.iter().enumerate() {
-        while a < old.len() && (old[a].i, old[a].j) < (p.i, p.j) {
-            a += 1;
-        }
-        if a < old.len() && (old[a].i, old[a].j) == (p.i, p.j) {
-            out[b] = old_values[a];
+/// The Cartesian offsets h·n of the 27 images, indexed by [`image_index`].
+pub fn image_offsets(b: Option<&PeriodicBox>) -> [Vec3; 27] {
+    let mut out = [Vec3::zeros(); 27];
+    if let Some(b) = b {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = b.image_offset(image_of(k as u32));
         }
     }
+    out
+}
+
+/// Carries per-entry values (the tangential springs) from an old list to a new one: a pair's
+/// value survives when the pair is in both. `old_ids`/`new_ids` map internal indices to ids and
+/// `source` is the permutation applied between the two builds (new k was old `source[k]`).
+pub fn carry_over<T: Copy + Default + Send + Sync>(
+    old: &NeighborList,
+    old_values: &[T],
+    old_ids: &[u32],
+    new: &NeighborList,
+    new_ids: &[u32],
+    source: &[u32],
+) -> Vec<T> {
+    let n = new.offsets.len().saturating_sub(1);
+    let mut out = vec![T::default(); new.entries.len()];
+    if old.offsets.len() != n + 1 || old_values.len() != old.entries.len() {
+        return out;
+    }
+    let per: Vec<(usize, &mut [T])> = {
+        let mut rest: &mut [T] = &mut out;
+        let mut v = Vec::with_capacity(n);
+        for k in 0..n {
+            let len = (new.offsets[k + 1] - new.offsets[k]) as usize;
+            let (head, tail) = rest.split_at_mut(len);
+            v.push((k, head));
+            rest = tail;
+        }
+        v
+    };
+    per.into_par_iter().for_each(|(k, dst)| {
+        let ok = source[k] as usize;
+        let (os, oe) = (old.offsets[ok] as usize, old.offsets[ok + 1] as usize);
+        let mut a = os;
+        for (slot, e) in dst.iter_mut().zip(new.of(k)) {
+            let partner = new_ids[e.j as usize];
+            while a < oe && old_ids[old.entries[a].j as usize] < partner {
+                a += 1;
+            }
+            if a < oe && old_ids[old.entries[a].j as usize] == partner {
+                *slot = old_values[a];
+            }
+        }
+    });
     out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::periodic_box::PeriodicBox;
 
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed
@@ -393,12 +523,10 @@ mod tests {
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    #[test]
-    fn cell_list_finds_the_same_pairs_as_all_pairs() {
-        let mut seed = 7;
-        let n = 600;
+    fn scene(n: usize, seed: u64) -> (Vec<Vec3>, Vec<f64>, PeriodicBox) {
+        let mut seed = seed;
         let b = PeriodicBox::cuboid(12.0, 13.0, 14.0).unwrap();
-        let pos: Vec<Vec3> = (0..n)
+        let pos = (0..n)
             .map(|_| {
                 Vec3::new(
                     12.0 * lcg(&mut seed),
@@ -407,64 +535,141 @@ mod tests {
                 )
             })
             .collect();
-        let rad: Vec<f64> = (0..n).map(|_| 0.3 + 0.4 * lcg(&mut seed)).collect();
+        let rad = (0..n).map(|_| 0.3 + 0.4 * lcg(&mut seed)).collect();
+        (pos, rad, b)
+    }
+
+    /// Builds the list after sorting; returns it with the internal→id map.
+    fn build(
+        pos: &[Vec3],
+        rad: &[f64],
+        boundary: &Boundary,
+        skin: f64,
+    ) -> (NeighborList, Vec<u32>, Vec<Vec3>) {
+        let mut ids: Vec<u32> = (0..pos.len() as u32).collect();
+        let order = spatial_order(pos, rad, &ids, boundary, skin).unwrap();
+        let (mut p, mut r) = (pos.to_vec(), rad.to_vec());
+        permute(&mut p, &order.source);
+        permute(&mut r, &order.source);
+        permute(&mut ids, &order.source);
+        let mut list = NeighborList::new(skin);
+        list.build(&order, &p, &r, &ids, boundary);
+        (list, ids, p)
+    }
+
+    #[test]
+    fn cell_lists_find_the_pairs_of_the_all_pairs_search() {
+        let n = 600;
+        let (pos, rad, b) = scene(n, 7);
         let boundary = Boundary::Periodic(b.clone());
-        let list = NeighborList::build(&pos, &rad, &boundary, 0.2).unwrap();
+        let (list, ids, _) = build(&pos, &rad, &boundary, 0.2);
+        let mut found = Vec::new();
+        for k in 0..n {
+            for e in list.of(k) {
+                let (i, j) = (ids[k], ids[e.j as usize]);
+                if e.owner_is_first() {
+                    found.push((i, j, image_of(e.image())));
+                } else {
+                    assert!(j < i);
+                }
+            }
+        }
+        found.sort_unstable();
         let mut brute = Vec::new();
         for i in 0..n {
             for j in (i + 1)..n {
                 let image = b.minimum_image_shift(&pos[i], &pos[j]);
                 let d = pos[i] - pos[j] + b.image_offset(image);
                 if d.norm() < rad[i] + rad[j] + 0.2 {
-                    brute.push(Pair {
-                        i: i as u32,
-                        j: j as u32,
-                        image,
-                    });
+                    brute.push((i as u32, j as u32, image));
                 }
             }
         }
         assert!(!brute.is_empty());
-        assert_eq!(list.pairs, brute);
+        assert_eq!(found, brute);
     }
 
     #[test]
-    fn history_survives_a_rebuild_for_pairs_that_remain() {
-        let old = vec![
-            Pair {
-                i: 0,
-                j: 1,
-                image: [0; 3],
-            },
-            Pair {
-                i: 0,
-                j: 3,
-                image: [0; 3],
-            },
-            Pair {
-                i: 2,
-                j: 3,
-                image: [0; 3],
-            },
-        ];
-        let new = vec![
-            Pair {
-                i: 0,
-                j: 3,
-                image: [0; 3],
-            },
-            Pair {
-                i: 1,
-                j: 2,
-                image: [0; 3],
-            },
-            Pair {
-                i: 2,
-                j: 3,
-                image: [1, 0, 0],
-            },
-        ];
-        let v = carry_over(&old, &[1.0, 2.0, 3.0], &new);
-        assert_eq!(v, vec![2.0, 0.0, 3.0]);
+    fn lists_are_symmetric_and_sorted_by_partner_id() {
+        let n = 500;
+        let (pos, rad, b) = scene(n, 3);
+        let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
+        for k in 0..n {
+            let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
+            assert!(partners.windows(2).all(|w| w[0] < w[1]));
+            for e in list.of(k) {
+                let back = list.find(e.j as usize, ids[k], &ids).expect("mirror entry");
+                let m = list.entries[back];
+                assert_eq!(m.image(), e.image());
+                assert_ne!(m.owner_is_first(), e.owner_is_first());
+            }
+        }
+    }
+
+    #[test]
+    fn springs_survive_a_rebuild_for_pairs_that_remain() {
+        let n = 400;
+        let (pos, rad, b) = scene(n, 11);
+        let boundary = Boundary::Periodic(b);
+        let (old, old_ids, _) = build(&pos, &rad, &boundary, 0.2);
+        // Tag each entry with its pair's ids.
+        let tag = |i: u32, j: u32| (i.min(j) * 1000 + i.max(j)) as f64;
+        let values: Vec<f64> = (0..n)
+            .flat_map(|k| {
+                old.of(k)
+                    .iter()
+                    .map(|e| tag(old_ids[k], old_ids[e.j as usize]))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        // Move a few particles, rebuild from the old internal order.
+        let mut moved = pos.clone();
+        for x in moved.iter_mut().step_by(7) {
+            *x += Vec3::new(0.15, -0.1, 0.05);
+        }
+        let old_order: Vec<usize> = old_ids.iter().map(|&i| i as usize).collect();
+        let p_int: Vec<Vec3> = old_order.iter().map(|&i| moved[i]).collect();
+        let r_int: Vec<f64> = old_order.iter().map(|&i| rad[i]).collect();
+        let order = spatial_order(&p_int, &r_int, &old_ids, &boundary, 0.2).unwrap();
+        let (mut p, mut r, mut ids) = (p_int.clone(), r_int.clone(), old_ids.clone());
+        permute(&mut p, &order.source);
+        permute(&mut r, &order.source);
+        permute(&mut ids, &order.source);
+        let mut new = NeighborList::new(0.2);
+        new.build(&order, &p, &r, &ids, &boundary);
+        let carried = carry_over(&old, &values, &old_ids, &new, &ids, &order.source);
+        let old_pairs: std::collections::HashSet<(u32, u32)> = (0..n)
+            .flat_map(|k| {
+                old.of(k)
+                    .iter()
+                    .map(|e| (old_ids[k], old_ids[e.j as usize]))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let mut kept = 0;
+        for k in 0..n {
+            for (e, v) in new.of(k).iter().zip(&carried[new.offsets[k] as usize..]) {
+                let (i, j) = (ids[k], ids[e.j as usize]);
+                if old_pairs.contains(&(i, j)) {
+                    assert_eq!(*v, tag(i, j));
+                    kept += 1;
+                } else {
+                    assert_eq!(*v, 0.0);
+                }
+            }
+        }
+        assert!(kept > 0);
+    }
+
+    #[test]
+    fn image_index_round_trips() {
+        for x in -1..=1 {
+            for y in -1..=1 {
+                for z in -1..=1 {
+                    assert_eq!(image_of(image_index([x, y, z])), [x, y, z]);
+                }
+            }
+        }
+        assert_eq!(image_index([0, 0, 0]), ZERO_IMAGE);
     }
 }

@@ -1,9 +1,16 @@
 //! The simulation: the scene (particles, domain, pair table, contact model, bonds, springs) with
-//! its workspace (neighbour list, pair buffer, thread pool) and the step loop.
+//! its workspace (particle arrays in internal order, neighbour list, thread pool) and the step
+//! loop.
 //!
 //! Step order, velocity Verlet (the other integrators reuse the same pieces, see [`crate::integrate`]):
 //! kick ½ → drift with affine remap and box advance → neighbour check/rebuild → forces → kick ½.
+//! The closing kick ½ of a step is carried out in the sweep that opens the next one (and at the
+//! end of a run), so a step makes two parallel sweeps: kick-kick-drift, then forces.
 //! `set_velocity_gradient` and every state setter take effect at the next drift.
+//!
+//! The particles live in a spatially sorted internal order during a run (`workspace.rs`); the
+//! caller's order is restored in [`Simulation::particles`] after every run and every setter.
+//! The contacts of the last evaluation of a run are recorded for measurements.
 //!
 //! What must be saved for an exact restart is [`SceneState`]: positions, velocities, the box,
 //! the springs, the forces of the last evaluation and the neighbour reference (so the rebuild
@@ -19,12 +26,13 @@ use crate::contact::{
     MindlinTangential, NormalLaw, NormalModel, PairForce, PairTable, TangentialModel,
 };
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
-use crate::forces::{evaluate_pairs, gather, ForceInputs};
-use crate::integrate::Integrator;
+use crate::forces::{force_pass, BodyForces, ContactRecord, ForceInputs, PassSummary};
+use crate::integrate::{Integrator, Sweep};
 use crate::math::{Mat3, Vec3};
-use crate::neighbor::{carry_over, NeighborList};
+use crate::neighbor::{carry_over, image_offsets, spatial_order, NeighborList, ZERO_IMAGE};
 use crate::particles::{Particles, ParticlesInit};
 use crate::periodic_box::Boundary;
+use crate::workspace::Workspace;
 
 /// Parameters of the step loop.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,7 +107,8 @@ pub struct SceneState {
 
 /// The engine.
 pub struct Simulation {
-    pub particles: Particles,
+    /// The particles in the caller's order, brought up to date after every run and setter.
+    pub(crate) particles: Particles,
     pub(crate) boundary: Boundary,
     pub(crate) table: PairTable,
     pub(crate) model: Option<ContactModel>,
@@ -107,12 +116,12 @@ pub struct Simulation {
     pub(crate) params: StepParams,
     pub(crate) time: f64,
     pub(crate) step: u64,
+    /// The state the step loop works on, in internal order.
+    pub(crate) work: Workspace,
     pub(crate) neighbors: Option<NeighborList>,
-    pub(crate) springs: Vec<Vec3>,
-    pub(crate) pair_forces: Vec<PairForce>,
+    /// The touching pairs of the last recorded force evaluation, sorted by (i, j).
+    pub(crate) contacts: Vec<ContactRecord>,
     pub(crate) forces_valid: bool,
-    pub(crate) damping_velocity: Vec<Vec3>,
-    pub(crate) damping_angular_velocity: Vec<Vec3>,
     pub(crate) pool: Arc<rayon::ThreadPool>,
 }
 
@@ -141,7 +150,8 @@ impl Simulation {
             .num_threads(params.threads)
             .build()
             .map_err(|e| invalid("threads", e.to_string()))?;
-        let n = particles.len();
+        let predicted = params.integrator == Integrator::VelocityVerletPredicted;
+        let work = Workspace::new(&particles, predicted);
         let mut sim = Simulation {
             particles,
             boundary,
@@ -151,15 +161,14 @@ impl Simulation {
             params,
             time: 0.0,
             step: 0,
+            work,
             neighbors: None,
-            springs: Vec::new(),
-            pair_forces: Vec::new(),
+            contacts: Vec::new(),
             forces_valid: false,
-            damping_velocity: vec![Vec3::zeros(); n],
-            damping_angular_velocity: vec![Vec3::zeros(); n],
             pool: Arc::new(pool),
         };
         sim.rebuild_neighbors()?;
+        sim.sync_out();
         Ok(sim)
     }
 
@@ -186,16 +195,22 @@ impl Simulation {
     pub fn bonds(&self) -> &[Bond] {
         &self.bonds
     }
+    /// The particles, in the caller's order.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+    /// The neighbour list (in internal order, see `neighbor.rs`).
     pub fn neighbors(&self) -> Option<&NeighborList> {
         self.neighbors.as_ref()
     }
-    /// The pair buffer of the last force evaluation, aligned with `neighbors().pairs`.
-    pub fn pair_forces(&self) -> &[PairForce] {
-        &self.pair_forces
+    /// Number of candidate pairs of the neighbour list.
+    pub fn pair_count(&self) -> usize {
+        self.neighbors.as_ref().map_or(0, |l| l.pair_count())
     }
-    /// The springs ξ, aligned with `neighbors().pairs` (empty when frictionless).
-    pub fn springs(&self) -> &[Vec3] {
-        &self.springs
+    /// The touching pairs of the last force evaluation, sorted by (i, j), with their results
+    /// and springs.
+    pub fn contact_records(&self) -> &[ContactRecord] {
+        &self.contacts
     }
     /// Number of neighbour-list builds so far.
     pub fn neighbor_builds(&self) -> u64 {
@@ -203,6 +218,9 @@ impl Simulation {
     }
     fn rotation(&self) -> bool {
         self.model.is_some_and(|m| m.has_friction())
+    }
+    fn predicted(&self) -> bool {
+        self.params.integrator == Integrator::VelocityVerletPredicted
     }
 
     /// Changes the time step.
@@ -245,29 +263,29 @@ impl Simulation {
             .ok_or_else(|| invalid("box", "is singular"))?;
         let map = h * old_inv;
         b.set_h(h)?;
-        for x in self.particles.position.iter_mut() {
+        for x in self.work.position.iter_mut() {
             *x = map * *x;
         }
         self.forces_valid = false;
-        self.rebuild_neighbors()
+        let built = self.rebuild_neighbors();
+        self.sync_out();
+        built
     }
 
     /// Overwrites positions (validated) and rebuilds the neighbour list.
     pub fn set_positions(&mut self, position: Vec<Vec3>) -> Result<()> {
         self.check_vectors("position", &position)?;
-        self.particles.position = position;
-        if let Boundary::Periodic(b) = &self.boundary {
-            for x in self.particles.position.iter_mut() {
-                *x = b.wrap(x);
-            }
-        }
+        self.work.position = self.work.to_internal(&position);
         self.forces_valid = false;
-        self.rebuild_neighbors()
+        let built = self.rebuild_neighbors();
+        self.sync_out();
+        built
     }
 
     /// Overwrites velocities (relative to the affine field).
     pub fn set_velocities(&mut self, velocity: Vec<Vec3>) -> Result<()> {
         self.check_vectors("velocity", &velocity)?;
+        self.work.velocity = self.work.to_internal(&velocity);
         self.particles.velocity = velocity;
         self.forces_valid = false;
         Ok(())
@@ -276,6 +294,7 @@ impl Simulation {
     /// Overwrites angular velocities.
     pub fn set_angular_velocities(&mut self, w: Vec<Vec3>) -> Result<()> {
         self.check_vectors("angular_velocity", &w)?;
+        self.work.angular_velocity = self.work.to_internal(&w);
         self.particles.angular_velocity = w;
         self.forces_valid = false;
         Ok(())
@@ -283,7 +302,13 @@ impl Simulation {
 
     /// Drops every tangential spring (a fresh contact network).
     pub fn clear_springs(&mut self) {
-        self.springs.iter_mut().for_each(|s| *s = Vec3::zeros());
+        self.work
+            .springs
+            .iter_mut()
+            .for_each(|s| *s = Vec3::zeros());
+        self.contacts
+            .iter_mut()
+            .for_each(|c| c.spring = Vec3::zeros());
         self.forces_valid = false;
     }
 
@@ -302,171 +327,192 @@ impl Simulation {
         Ok(())
     }
 
+    /// Brings the caller-order particle arrays up to date with the workspace.
+    fn sync_out(&mut self) {
+        self.work.sync_out(&mut self.particles);
+    }
+
     // ---- neighbour list ----------------------------------------------------------------------
 
+    /// Wraps positions into the box, sorts the particles spatially and rebuilds the list,
+    /// carrying the springs of the pairs that remain.
     fn rebuild_neighbors(&mut self) -> Result<()> {
         let Some(model) = self.model else {
             return Ok(());
         };
-        if let Boundary::Periodic(b) = &self.boundary {
-            let b = b.clone();
-            self.particles
-                .position
-                .par_iter_mut()
-                .for_each(|x| *x = b.wrap(x));
-        }
         let pool = Arc::clone(&self.pool);
-        let old_pairs = match (&mut self.neighbors, model.has_friction()) {
-            (Some(list), true) => std::mem::take(&mut list.pairs),
-            _ => Vec::new(),
-        };
-        let p = &self.particles;
-        match &mut self.neighbors {
-            Some(list) => pool.install(|| list.rebuild(&p.position, &p.radius, &self.boundary))?,
-            None => {
-                self.neighbors = Some(pool.install(|| {
-                    NeighborList::build(&p.position, &p.radius, &self.boundary, self.params.skin)
-                })?)
+        pool.install(|| {
+            if let Boundary::Periodic(b) = &self.boundary {
+                let b = b.clone();
+                self.work
+                    .position
+                    .par_iter_mut()
+                    .for_each(|x| *x = b.wrap(x));
             }
-        }
-        let list = self.neighbors.as_ref().expect("built above");
-        if model.has_friction() {
-            self.springs = carry_over(&old_pairs, &self.springs, &list.pairs);
-        }
-        self.pair_forces.clear();
-        self.pair_forces
-            .resize(list.pairs.len(), PairForce::default());
-        Ok(())
+            let w = &self.work;
+            let order = spatial_order(
+                &w.position,
+                &w.radius,
+                &w.ids,
+                &self.boundary,
+                self.params.skin,
+            )?;
+            let old_ids = self.work.ids.clone();
+            self.work.permute(&order.source);
+            let mut list = NeighborList::new(self.params.skin);
+            let w = &self.work;
+            list.build(&order, &w.position, &w.radius, &w.ids, &self.boundary);
+            let old = self.neighbors.replace(list);
+            if model.has_friction() {
+                let list = self.neighbors.as_ref().expect("built above");
+                self.work.springs = match &old {
+                    Some(old) => carry_over(
+                        old,
+                        &self.work.springs,
+                        &old_ids,
+                        list,
+                        &self.work.ids,
+                        &order.source,
+                    ),
+                    None => vec![Vec3::zeros(); list.entries.len()],
+                };
+            }
+            if let (Some(old), Some(list)) = (old, self.neighbors.as_mut()) {
+                list.count_builds_from(&old);
+            }
+            Ok(())
+        })
     }
 
     // ---- forces ------------------------------------------------------------------------------
 
-    /// Evaluates all forces at the current state. `predicted` dashpot velocities come from
-    /// `damping_velocity` when set by the integrator.
-    fn compute_forces(&mut self, predicted: bool) -> Result<()> {
-        let rotation = self.rotation();
-        let mut worst = 0.0;
-        let mut finite_sums = true;
+    /// Evaluates all forces at the current state (in the caller's thread pool). `record` keeps
+    /// the touching pairs for measurements.
+    fn compute_forces(&mut self, record: bool) -> Result<()> {
+        let predicted = self.predicted();
+        let mut summary = PassSummary {
+            worst: 0.0,
+            finite: true,
+        };
+        let w = &mut self.work;
+        let body = BodyForces {
+            gravity: self.params.gravity,
+            damping: self.params.background_damping,
+            rotational_damping: self.params.rotational_damping,
+            mass: &w.mass,
+        };
+        let body_active = body.active();
+        let fuse_body = body_active && self.bonds.is_empty();
         if let (Some(model), Some(list)) = (self.model, self.neighbors.as_ref()) {
-            let p = &self.particles;
+            let images = image_offsets(self.boundary.periodic());
+            let gradient = self
+                .boundary
+                .periodic()
+                .filter(|b| b.is_deforming())
+                .map(|b| *b.velocity_gradient());
+            let (dv, dw) = if predicted {
+                (&w.damping_velocity, &w.damping_angular_velocity)
+            } else {
+                (&w.velocity, &w.angular_velocity)
+            };
             let inp = ForceInputs {
-                position: &p.position,
-                velocity: &p.velocity,
-                angular_velocity: &p.angular_velocity,
-                damping_velocity: if predicted {
-                    &self.damping_velocity
-                } else {
-                    &p.velocity
-                },
-                damping_angular_velocity: if predicted {
-                    &self.damping_angular_velocity
-                } else {
-                    &p.angular_velocity
-                },
-                radius: &p.radius,
-                material: &p.material,
+                position: &w.position,
+                velocity: &w.velocity,
+                angular_velocity: &w.angular_velocity,
+                damping_velocity: dv,
+                damping_angular_velocity: dw,
+                radius: &w.radius,
+                material: &w.material,
+                ids: &w.ids,
                 table: &self.table,
-                boundary: &self.boundary,
+                images: &images,
+                velocity_gradient: gradient,
                 attraction: model.attraction,
                 dt: self.params.dt,
             };
-            let springs = &mut self.springs;
-            let out = &mut self.pair_forces;
-            match (model.normal, model.tangential) {
-                (NormalModel::Linear, t) => {
-                    dispatch_t::<LinearSpringDashpot>(t, &inp, list, springs, out)
-                }
-                (NormalModel::Hertz, t) => {
-                    dispatch_t::<HertzKuwabaraKono>(t, &inp, list, springs, out)
-                }
+            let out = Outputs {
+                springs: &mut w.springs,
+                force: &mut w.force,
+                torque: &mut w.torque,
+                body: fuse_body.then_some(&body),
+                record,
+            };
+            let (s, records) = match model.normal {
+                NormalModel::Linear => dispatch_t::<LinearSpringDashpot>(model, &inp, list, out),
+                NormalModel::Hertz => dispatch_t::<HertzKuwabaraKono>(model, &inp, list, out),
+            };
+            summary = s;
+            if record {
+                self.contacts = records;
             }
-            let (w, ok) = gather(
-                list,
-                &self.pair_forces,
-                &self.particles.radius,
-                &mut self.particles.force,
-                &mut self.particles.torque,
-                rotation,
-            );
-            worst = w;
-            finite_sums = ok;
         } else {
-            self.particles
-                .force
-                .iter_mut()
-                .for_each(|f| *f = Vec3::zeros());
+            self.work.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+            if record {
+                self.contacts.clear();
+            }
         }
-        self.add_bonds();
-        self.add_body_forces(predicted);
-        if !finite_sums || worst > self.params.max_overlap_fraction {
-            return Err(self.instability(worst, finite_sums));
+        let contacts_done = self.model.is_some() && self.neighbors.is_some();
+        if !self.bonds.is_empty() {
+            self.add_bonds();
+        }
+        if body_active && !(fuse_body && contacts_done) {
+            let w = &mut self.work;
+            let (v, om) = if predicted {
+                (&w.damping_velocity, &w.damping_angular_velocity)
+            } else {
+                (&w.velocity, &w.angular_velocity)
+            };
+            let body = BodyForces {
+                gravity: self.params.gravity,
+                damping: self.params.background_damping,
+                rotational_damping: self.params.rotational_damping,
+                mass: &w.mass,
+            };
+            body.add(v, om, &mut w.force, &mut w.torque);
+        }
+        if !summary.finite || summary.worst > self.params.max_overlap_fraction {
+            self.forces_valid = false;
+            return Err(self.instability(summary.worst, summary.finite));
         }
         self.forces_valid = true;
         Ok(())
     }
 
     fn add_bonds(&mut self) {
-        if self.bonds.is_empty() {
-            return;
-        }
-        let p = &mut self.particles;
+        let w = &mut self.work;
         for b in &self.bonds {
-            let (i, j) = (b.i as usize, b.j as usize);
-            let mut l = p.position[i] - p.position[j];
+            let (i, j) = (w.rank[b.i as usize] as usize, w.rank[b.j as usize] as usize);
+            let mut l = w.position[i] - w.position[j];
             if let Boundary::Periodic(bx) = &self.boundary {
-                l += bx.image_offset(bx.minimum_image_shift(&p.position[i], &p.position[j]));
+                l += bx.image_offset(bx.minimum_image_shift(&w.position[i], &w.position[j]));
             }
-            let f = b.force(&l, &(p.velocity[i] - p.velocity[j]));
-            p.force[i] += f;
-            p.force[j] -= f;
-        }
-    }
-
-    fn add_body_forces(&mut self, predicted: bool) {
-        let g = self.params.gravity;
-        let gamma = self.params.background_damping;
-        let gamma_r = self.params.rotational_damping;
-        if g == Vec3::zeros() && gamma == 0.0 && gamma_r == 0.0 {
-            return;
-        }
-        let p = &mut self.particles;
-        let v = if predicted {
-            &self.damping_velocity
-        } else {
-            &p.velocity
-        };
-        let w = if predicted {
-            &self.damping_angular_velocity
-        } else {
-            &p.angular_velocity
-        };
-        let (mass, force) = (&p.mass, &mut p.force);
-        force
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, f)| *f += g * mass[i] - v[i] * gamma);
-        if gamma_r > 0.0 {
-            p.torque
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(i, t)| *t -= w[i] * gamma_r);
+            let f = b.force(&l, &(w.velocity[i] - w.velocity[j]));
+            w.force[i] += f;
+            w.force[j] -= f;
         }
     }
 
     fn instability(&self, worst: f64, finite_sums: bool) -> Error {
-        let p = &self.particles;
-        let mut involved: Vec<usize> = (0..p.len())
-            .filter(|&i| !p.force[i].iter().all(|v| v.is_finite()))
+        let w = &self.work;
+        let mut involved: Vec<usize> = (0..w.len())
+            .filter(|&k| !w.force[k].iter().all(|v| v.is_finite()))
+            .map(|k| w.ids[k] as usize)
             .collect();
         if let Some(list) = &self.neighbors {
-            for (k, pf) in self.pair_forces.iter().enumerate() {
-                let pr = &list.pairs[k];
-                let rmin = p.radius[pr.i as usize].min(p.radius[pr.j as usize]);
-                if pf.overlap > self.params.max_overlap_fraction * rmin || !pf.overlap.is_finite() {
-                    involved.push(pr.i as usize);
-                    involved.push(pr.j as usize);
+            let images = image_offsets(self.boundary.periodic());
+            for k in 0..w.len() {
+                for e in list.of(k).iter().filter(|e| e.owner_is_first()) {
+                    let j = e.j as usize;
+                    let mut branch = w.position[k] - w.position[j];
+                    if e.image() != ZERO_IMAGE {
+                        branch += images[e.image() as usize];
+                    }
+                    let overlap = w.radius[k] + w.radius[j] - branch.norm();
+                    let rmin = w.radius[k].min(w.radius[j]);
+                    if overlap > self.params.max_overlap_fraction * rmin || !overlap.is_finite() {
+                        involved.push(w.ids[k] as usize);
+                        involved.push(w.ids[j] as usize);
+                    }
                 }
             }
         }
@@ -501,7 +547,12 @@ impl Simulation {
             lightest[a] = lightest[a].min(p.mass[i]);
             smallest[a] = smallest[a].min(p.radius[i]);
         }
-        let vmax = p.velocity.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let vmax = self
+            .work
+            .velocity
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
         let mut best = f64::INFINITY;
         for a in 0..m {
             for b in 0..m {
@@ -530,124 +581,101 @@ impl Simulation {
 
     // ---- stepping ----------------------------------------------------------------------------
 
-    fn kick(&mut self, h: f64) {
-        let rotation = self.rotation();
-        let p = &mut self.particles;
-        let (f, im) = (&p.force, &p.inv_mass);
-        p.velocity
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, v)| *v += f[i] * (h * im[i]));
-        if rotation {
-            let (t, ii) = (&p.torque, &p.inv_inertia);
-            p.angular_velocity
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(i, w)| *w += t[i] * (h * ii[i]));
-        }
-    }
-
-    fn drift(&mut self) -> Result<()> {
+    /// The fused kick/drift sweep; rebuilds the neighbour list when it may have missed a pair.
+    fn sweep(&mut self, pending_kick: Option<f64>, kick: f64, predict: Option<f64>) -> Result<()> {
         let dt = self.params.dt;
         let map = match &self.boundary {
             Boundary::Periodic(b) if b.is_deforming() => Some(b.step_map(dt)),
             _ => None,
         };
-        let p = &mut self.particles;
-        let v = &p.velocity;
-        match map {
-            None => p
-                .position
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(i, x)| *x += v[i] * dt),
-            Some(m) => {
-                p.position
-                    .par_iter_mut()
-                    .enumerate()
-                    .with_min_len(1024)
-                    .for_each(|(i, x)| *x = m * *x + v[i] * dt);
-                if let Boundary::Periodic(b) = &mut self.boundary {
-                    b.advance(&m)?;
-                }
-                if let Some(list) = &mut self.neighbors {
-                    list.map_reference(&m);
-                }
-            }
+        let sweep = Sweep {
+            dt,
+            pending_kick,
+            kick,
+            drift: true,
+            map,
+            rotation: self.rotation(),
+            predict,
+        };
+        let mut none: Vec<Vec3> = Vec::new();
+        let reference = match &mut self.neighbors {
+            Some(list) => list.reference_mut(),
+            None => &mut none[..],
+        };
+        let max_d2 = sweep.run(&mut self.work, reference);
+        if let (Some(m), Boundary::Periodic(b)) = (&map, &mut self.boundary) {
+            b.advance(m)?;
         }
         if let Some(list) = &self.neighbors {
-            if list.needs_rebuild(&self.particles.position, &self.boundary) {
+            if list.needs_rebuild(max_d2, &self.boundary) {
                 self.rebuild_neighbors()?;
             }
         }
         Ok(())
     }
 
-    fn predict_damping_velocities(&mut self) {
-        let h = 0.5 * self.params.dt;
-        let p = &self.particles;
-        let (v, f, im) = (&p.velocity, &p.force, &p.inv_mass);
-        self.damping_velocity
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, d)| *d = v[i] + f[i] * (h * im[i]));
-        if self.rotation() {
-            let (w, t, ii) = (&p.angular_velocity, &p.torque, &p.inv_inertia);
-            self.damping_angular_velocity
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(i, d)| *d = w[i] + t[i] * (h * ii[i]));
-        }
-    }
-
-    fn step_once(&mut self) -> Result<()> {
-        let dt = self.params.dt;
-        match self.params.integrator {
-            Integrator::VelocityVerlet | Integrator::VelocityVerletPredicted => {
-                let predicted = self.params.integrator == Integrator::VelocityVerletPredicted;
-                if !self.forces_valid {
-                    if predicted {
-                        self.damping_velocity.clone_from(&self.particles.velocity);
-                        self.damping_angular_velocity
-                            .clone_from(&self.particles.angular_velocity);
-                    }
-                    self.compute_forces(predicted)?;
-                }
-                self.kick(0.5 * dt);
-                self.drift()?;
-                if predicted {
-                    self.predict_damping_velocities();
-                }
-                self.compute_forces(predicted)?;
-                self.kick(0.5 * dt);
-            }
-            Integrator::SymplecticEuler => {
-                self.compute_forces(false)?;
-                self.kick(dt);
-                self.drift()?;
-                self.forces_valid = false;
-            }
-        }
-        self.step += 1;
-        self.time += dt;
-        Ok(())
+    /// The deferred closing half kick of velocity Verlet.
+    fn close_kick(&mut self, h: f64) {
+        let sweep = Sweep {
+            dt: self.params.dt,
+            pending_kick: None,
+            kick: h,
+            drift: false,
+            map: None,
+            rotation: self.rotation(),
+            predict: None,
+        };
+        sweep.run(&mut self.work, &mut []);
     }
 
     /// Advances `n` steps in this simulation's thread pool. On [`Error::Unstable`] the state is
     /// the one of the failing step.
     pub fn run(&mut self, n: u64) -> Result<()> {
         let pool = Arc::clone(&self.pool);
-        pool.install(|| {
-            for _ in 0..n {
-                self.step_once()?;
+        let result = pool.install(|| self.run_steps(n));
+        self.sync_out();
+        result
+    }
+
+    fn run_steps(&mut self, n: u64) -> Result<()> {
+        let dt = self.params.dt;
+        let h = 0.5 * dt;
+        let mut pending = false;
+        let result = (|| {
+            for s in 0..n {
+                let last = s + 1 == n;
+                match self.params.integrator {
+                    Integrator::VelocityVerlet | Integrator::VelocityVerletPredicted => {
+                        let predicted = self.predicted();
+                        if !self.forces_valid {
+                            if predicted {
+                                self.work.damping_velocity.clone_from(&self.work.velocity);
+                                self.work
+                                    .damping_angular_velocity
+                                    .clone_from(&self.work.angular_velocity);
+                            }
+                            self.compute_forces(false)?;
+                        }
+                        self.sweep(pending.then_some(h), h, predicted.then_some(h))?;
+                        pending = false;
+                        self.compute_forces(last)?;
+                        pending = true;
+                    }
+                    Integrator::SymplecticEuler => {
+                        self.compute_forces(false)?;
+                        self.sweep(None, dt, None)?;
+                        self.forces_valid = false;
+                    }
+                }
+                self.step += 1;
+                self.time += dt;
             }
             Ok(())
-        })
+        })();
+        if pending {
+            self.close_kick(h);
+        }
+        result
     }
 
     /// Makes `force` and `torque` hold the forces of the current state (for measurements
@@ -658,51 +686,39 @@ impl Simulation {
             return Ok(());
         }
         let pool = Arc::clone(&self.pool);
-        let predicted = self.params.integrator == Integrator::VelocityVerletPredicted;
-        if predicted {
-            self.damping_velocity.clone_from(&self.particles.velocity);
-            self.damping_angular_velocity
-                .clone_from(&self.particles.angular_velocity);
+        if self.predicted() {
+            self.work.damping_velocity.clone_from(&self.work.velocity);
+            self.work
+                .damping_angular_velocity
+                .clone_from(&self.work.angular_velocity);
         }
-        pool.install(|| self.compute_forces(predicted))
+        let result = pool.install(|| self.compute_forces(true));
+        self.sync_out();
+        result
     }
 
     // ---- state -------------------------------------------------------------------------------
 
     /// The springs in contact, as (i, j, ξ).
     pub fn spring_list(&self) -> Vec<(u32, u32, Vec3)> {
-        let Some(list) = &self.neighbors else {
-            return Vec::new();
-        };
-        list.pairs
+        self.contacts
             .iter()
-            .zip(self.springs.iter())
-            .filter(|(_, s)| **s != Vec3::zeros())
-            .map(|(p, s)| (p.i, p.j, *s))
-            .collect()
-    }
-
-    /// The pair buffer's overlapping entries as (i, j, result).
-    fn contact_buffer(&self) -> Vec<(u32, u32, PairForce)> {
-        let Some(list) = &self.neighbors else {
-            return Vec::new();
-        };
-        list.pairs
-            .iter()
-            .zip(self.pair_forces.iter())
-            .filter(|(_, f)| f.overlap > 0.0)
-            .map(|(p, f)| (p.i, p.j, *f))
+            .filter(|c| c.spring != Vec3::zeros())
+            .map(|c| (c.i, c.j, c.spring))
             .collect()
     }
 
     /// Everything an exact restart needs.
     pub fn export_state(&self) -> SceneState {
         let p = &self.particles;
-        let (reference, reference_h) = self
-            .neighbors
-            .as_ref()
-            .map(|l| (l.reference().to_vec(), l.reference_h()))
-            .unwrap_or_default();
+        let (reference, reference_h) = match &self.neighbors {
+            Some(l) => {
+                let mut r = vec![Vec3::zeros(); p.len()];
+                self.work.to_user(l.reference(), &mut r);
+                (r, l.reference_h())
+            }
+            None => (Vec::new(), None),
+        };
         SceneState {
             position: p.position.clone(),
             velocity: p.velocity.clone(),
@@ -719,7 +735,7 @@ impl Simulation {
             springs: self.spring_list(),
             neighbor_reference: reference,
             neighbor_reference_h: reference_h,
-            contacts: self.contact_buffer(),
+            contacts: self.contacts.iter().map(|c| (c.i, c.j, c.force)).collect(),
             forces_valid: self.forces_valid,
         }
     }
@@ -742,7 +758,8 @@ impl Simulation {
             (Boundary::Open, None) => {}
             _ => return Err(invalid("box", "does not match the scene's boundary")),
         }
-        if self.model.is_some() {
+        let predicted = self.predicted();
+        if let Some(model) = self.model {
             // Rebuild from the reference exactly as the original build saw it.
             if s.neighbor_reference.len() != n {
                 return Err(invalid(
@@ -750,71 +767,110 @@ impl Simulation {
                     format!("has length {}, expected {n}", s.neighbor_reference.len()),
                 ));
             }
+            self.check_vectors("neighbor_reference", &s.neighbor_reference)?;
+            let mut work = Workspace::new(&self.particles, predicted);
+            work.position = s.neighbor_reference.clone();
             let pool = Arc::clone(&self.pool);
-            let mut list = pool.install(|| {
-                NeighborList::build(
-                    &s.neighbor_reference,
-                    &self.particles.radius,
+            let (list, work) = pool.install(|| -> Result<(NeighborList, Workspace)> {
+                let order = spatial_order(
+                    &work.position,
+                    &work.radius,
+                    &work.ids,
                     &self.boundary,
                     self.params.skin,
-                )
+                )?;
+                work.permute(&order.source);
+                let mut list = NeighborList::new(self.params.skin);
+                list.build(
+                    &order,
+                    &work.position,
+                    &work.radius,
+                    &work.ids,
+                    &self.boundary,
+                );
+                Ok((list, work))
             })?;
+            let mut list = list;
+            let mut work = work;
             list.restore_reference_h(s.neighbor_reference_h);
-            self.springs = vec![Vec3::zeros(); list.pairs.len()];
-            if self.rotation() {
-                for (k, (i, j, xi)) in s.springs.iter().enumerate() {
-                    let at = list
-                        .pairs
-                        .binary_search_by(|p| (p.i, p.j).cmp(&(*i, *j)))
-                        .map_err(|_| {
-                            invalid(
-                                format!("springs[{k}]"),
-                                format!("pair ({i}, {j}) is not a neighbour pair of this state"),
-                            )
-                        })?;
-                    self.springs[at] = *xi;
+            let entry = |field: String, i: u32, j: u32| -> Result<(usize, usize)> {
+                let missing = || {
+                    invalid(
+                        field.clone(),
+                        format!("pair ({i}, {j}) is not a neighbour pair of this state"),
+                    )
+                };
+                if i as usize >= n || j as usize >= n || i >= j {
+                    return Err(missing());
                 }
-            } else {
-                self.springs.clear();
+                let (ki, kj) = (
+                    work.rank[i as usize] as usize,
+                    work.rank[j as usize] as usize,
+                );
+                let a = list.find(ki, j, &work.ids).ok_or_else(missing)?;
+                let b = list.find(kj, i, &work.ids).ok_or_else(missing)?;
+                Ok((a, b))
+            };
+            if model.has_friction() {
+                work.springs = vec![Vec3::zeros(); list.entries.len()];
+                for (k, (i, j, xi)) in s.springs.iter().enumerate() {
+                    let (a, b) = entry(format!("springs[{k}]"), *i, *j)?;
+                    work.springs[a] = *xi;
+                    work.springs[b] = *xi;
+                }
             }
-            self.pair_forces = vec![PairForce::default(); list.pairs.len()];
+            let mut contacts = Vec::with_capacity(s.contacts.len());
             for (k, (i, j, pf)) in s.contacts.iter().enumerate() {
-                let at = list
-                    .pairs
-                    .binary_search_by(|p| (p.i, p.j).cmp(&(*i, *j)))
-                    .map_err(|_| {
-                        invalid(
-                            format!("contacts[{k}]"),
-                            format!("pair ({i}, {j}) is not a neighbour pair of this state"),
-                        )
-                    })?;
-                self.pair_forces[at] = *pf;
+                let (a, _) = entry(format!("contacts[{k}]"), *i, *j)?;
+                contacts.push(ContactRecord {
+                    i: *i,
+                    j: *j,
+                    image: list.entries[a].image(),
+                    force: *pf,
+                    spring: work.springs.get(a).copied().unwrap_or_else(Vec3::zeros),
+                });
             }
+            contacts.sort_unstable_by_key(|c| (c.i, c.j));
+            work.position = work.to_internal(&s.position);
             self.neighbors = Some(list);
+            self.contacts = contacts;
+            self.work = work;
+        } else {
+            self.work = Workspace::new(&self.particles, predicted);
+            self.work.position = s.position.clone();
         }
-        let p = &mut self.particles;
-        p.position = s.position;
-        p.velocity = s.velocity;
-        p.angular_velocity = s.angular_velocity;
-        p.force = s.force;
-        p.torque = s.torque;
+        let w = &mut self.work;
+        w.velocity = w.to_internal(&s.velocity);
+        w.angular_velocity = w.to_internal(&s.angular_velocity);
+        w.force = w.to_internal(&s.force);
+        w.torque = w.to_internal(&s.torque);
         self.time = s.time;
         self.step = s.step;
         self.forces_valid = s.forces_valid;
+        self.sync_out();
         Ok(())
     }
 }
 
+/// Where a force pass writes.
+struct Outputs<'a, 'b> {
+    springs: &'a mut [Vec3],
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    body: Option<&'a BodyForces<'b>>,
+    record: bool,
+}
+
 fn dispatch_t<N: NormalLaw>(
-    t: TangentialModel,
+    model: ContactModel,
     inp: &ForceInputs<'_>,
     list: &NeighborList,
-    springs: &mut [Vec3],
-    out: &mut [PairForce],
-) {
-    match t {
-        TangentialModel::Frictionless => evaluate_pairs::<N, Frictionless>(inp, list, springs, out),
-        TangentialModel::Linear => evaluate_pairs::<N, LinearTangential>(inp, list, springs, out),
-        TangentialModel::Mindlin => evaluate_pairs::<N, MindlinTangential>(inp, list, springs, out),
+    o: Outputs<'_, '_>,
+) -> (PassSummary, Vec<ContactRecord>) {
+    let (s, f, t, b, r) = (o.springs, o.force, o.torque, o.body, o.record);
+    match model.tangential {
+        TangentialModel::Frictionless => force_pass::<N, Frictionless>(inp, list, s, f, t, b, r),
+        TangentialModel::Linear => force_pass::<N, LinearTangential>(inp, list, s, f, t, b, r),
+        TangentialModel::Mindlin => force_pass::<N, MindlinTangential>(inp, list, s, f, t, b, r),
     }
 }

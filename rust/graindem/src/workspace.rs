@@ -1,0 +1,115 @@
+//! The particle state in the internal order the step loop works in.
+//!
+//! The neighbour list sorts particles spatially at every build (`neighbor.rs`) so that the force
+//! pass reads memory nearly in order. The step loop keeps every per-particle array in that order;
+//! [`crate::particles::Particles`] keeps the caller's order and is brought up to date at the end
+//! of each run and by every setter. Nothing computed depends on the internal order: it only
+//! decides where in memory a particle lives.
+
+use rayon::prelude::*;
+
+use crate::math::Vec3;
+use crate::neighbor::permute;
+use crate::particles::Particles;
+
+/// Per-particle arrays in internal order, plus the springs of the neighbour list's entries.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Workspace {
+    /// Particle id of each internal index.
+    pub ids: Vec<u32>,
+    /// Internal index of each particle id.
+    pub rank: Vec<u32>,
+    pub position: Vec<Vec3>,
+    pub velocity: Vec<Vec3>,
+    pub angular_velocity: Vec<Vec3>,
+    pub force: Vec<Vec3>,
+    pub torque: Vec<Vec3>,
+    /// Dashpot velocities of the predicting integrator (empty otherwise).
+    pub damping_velocity: Vec<Vec3>,
+    pub damping_angular_velocity: Vec<Vec3>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
+    pub material: Vec<u32>,
+    /// Tangential springs ξ, one per neighbour-list entry (empty when frictionless).
+    pub springs: Vec<Vec3>,
+}
+
+impl Workspace {
+    /// The state of `p` in the caller's order.
+    pub fn new(p: &Particles, predicted: bool) -> Self {
+        let n = p.len();
+        Workspace {
+            ids: (0..n as u32).collect(),
+            rank: (0..n as u32).collect(),
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            angular_velocity: p.angular_velocity.clone(),
+            force: p.force.clone(),
+            torque: p.torque.clone(),
+            damping_velocity: if predicted {
+                p.velocity.clone()
+            } else {
+                Vec::new()
+            },
+            damping_angular_velocity: if predicted {
+                p.angular_velocity.clone()
+            } else {
+                Vec::new()
+            },
+            radius: p.radius.clone(),
+            mass: p.mass.clone(),
+            inv_mass: p.inv_mass.clone(),
+            inv_inertia: p.inv_inertia.clone(),
+            material: p.material.clone(),
+            springs: Vec::new(),
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Moves particle `source[k]` to place k in every per-particle array.
+    pub fn permute(&mut self, source: &[u32]) {
+        permute(&mut self.ids, source);
+        permute(&mut self.position, source);
+        permute(&mut self.velocity, source);
+        permute(&mut self.angular_velocity, source);
+        permute(&mut self.force, source);
+        permute(&mut self.torque, source);
+        permute(&mut self.damping_velocity, source);
+        permute(&mut self.damping_angular_velocity, source);
+        permute(&mut self.radius, source);
+        permute(&mut self.mass, source);
+        permute(&mut self.inv_mass, source);
+        permute(&mut self.inv_inertia, source);
+        permute(&mut self.material, source);
+        for (k, &id) in self.ids.iter().enumerate() {
+            self.rank[id as usize] = k as u32;
+        }
+    }
+
+    /// `user` (caller's order) in internal order.
+    pub fn to_internal<T: Copy + Send + Sync>(&self, user: &[T]) -> Vec<T> {
+        self.ids.par_iter().map(|&id| user[id as usize]).collect()
+    }
+
+    /// Writes `internal` into `user` (caller's order).
+    pub fn to_user<T: Copy + Send + Sync>(&self, internal: &[T], user: &mut [T]) {
+        for (k, &id) in self.ids.iter().enumerate() {
+            user[id as usize] = internal[k];
+        }
+    }
+
+    /// Copies the dynamic state (positions, velocities, forces, torques) into `p`.
+    pub fn sync_out(&self, p: &mut Particles) {
+        self.to_user(&self.position, &mut p.position);
+        self.to_user(&self.velocity, &mut p.velocity);
+        self.to_user(&self.angular_velocity, &mut p.angular_velocity);
+        self.to_user(&self.force, &mut p.force);
+        self.to_user(&self.torque, &mut p.torque);
+    }
+}
