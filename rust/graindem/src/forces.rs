@@ -1,17 +1,18 @@
-//! The force pass: one parallel sweep over the particles, each summing the forces of its own
-//! neighbour list (see `neighbor.rs`) in the fixed order of its partners' ids. A pair is
-//! evaluated from both of its lists, each time in the orientation of its first particle, so the
-//! two partners get exactly opposite forces; nothing is shared between threads, there are no
-//! atomics, and any number of threads gives the same bits.
+//! The force pass, in two parallel sweeps over the particles (internal order):
 //!
-//! Evaluating each pair twice costs arithmetic but saves the per-pair buffer and the second sweep
-//! a half list needs to gather it; the measurements show it faster on these packings (see
-//! BENCHMARKS.md). A pair's spring ξ is stored in both lists and updated identically by both.
+//! 1. [`pair_pass`]: each particle a evaluates its own pairs {a, b} (those whose partner has a
+//!    larger id, see `neighbor.rs`), adds the results to its force and torque, advances the
+//!    pairs' springs, and writes the force and torque on b into b's mirror slot of that pair;
+//! 2. [`complete`]: each particle adds its mirror slots, in the order of its partners' ids, then
+//!    the body forces.
 //!
-//! The pass is generic over the normal and tangential laws, so the choice is made once per step
-//! and a frictionless scene never touches history or torques. Body forces (gravity, background
-//! damping) are added in the same sweep when there are no bonds. On request the pass records
-//! every touching pair (for measurements and checkpoints).
+//! Every pair is evaluated once, every slot has exactly one writer, and each particle's sum runs
+//! in a fixed order: no atomics, and any number of threads gives the same bits.
+//!
+//! The pass is generic over the normal and tangential laws and over whether the dashpots see
+//! predicted velocities, so these choices are made once per step; a frictionless scene never
+//! touches springs or torques. On request the first sweep records every touching pair (for
+//! measurements and checkpoints).
 
 use rayon::prelude::*;
 
@@ -30,9 +31,8 @@ pub struct ForceInputs<'a> {
     /// Velocities that advance the tangential springs (the mid-step ones in velocity Verlet).
     pub velocity: &'a [Vec3],
     pub angular_velocity: &'a [Vec3],
-    /// Velocities the dashpots see; the same as `velocity` unless the integrator predicts.
-    pub damping_velocity: &'a [Vec3],
-    pub damping_angular_velocity: &'a [Vec3],
+    /// Velocities the dashpots see when the integrator predicts them (`None`: `velocity`).
+    pub damping: Option<(&'a [Vec3], &'a [Vec3])>,
     pub radius: &'a [f64],
     pub material: &'a [u32],
     /// Particle id of each internal index.
@@ -47,12 +47,14 @@ pub struct ForceInputs<'a> {
 }
 
 /// Gravity and background damping, added to each particle's contact force:
-/// f += m g − γ_b v, T −= γ_r ω (thesis §3.2.5).
+/// f += m g − γ_b v, T −= γ_r ω (thesis §3.2.5), with the dashpot velocities v, ω.
 pub struct BodyForces<'a> {
     pub gravity: Vec3,
     pub damping: f64,
     pub rotational_damping: f64,
     pub mass: &'a [f64],
+    pub velocity: &'a [Vec3],
+    pub angular_velocity: &'a [Vec3],
 }
 
 impl BodyForces<'_> {
@@ -62,21 +64,21 @@ impl BodyForces<'_> {
     }
 
     #[inline(always)]
-    fn apply(&self, k: usize, v: &Vec3, w: &Vec3, f: &mut Vec3, t: &mut Vec3) {
-        *f += self.gravity * self.mass[k] - v * self.damping;
+    fn apply(&self, k: usize, f: &mut Vec3, t: &mut Vec3) {
+        *f += self.gravity * self.mass[k] - self.velocity[k] * self.damping;
         if self.rotational_damping > 0.0 {
-            *t -= w * self.rotational_damping;
+            *t -= self.angular_velocity[k] * self.rotational_damping;
         }
     }
 
     /// Adds the body forces to every particle (when bonds came between contacts and these).
-    pub fn add(&self, v: &[Vec3], w: &[Vec3], force: &mut [Vec3], torque: &mut [Vec3]) {
+    pub fn add(&self, force: &mut [Vec3], torque: &mut [Vec3]) {
         force
             .par_iter_mut()
             .zip(torque.par_iter_mut())
             .enumerate()
             .with_min_len(1024)
-            .for_each(|(k, (f, t))| self.apply(k, &v[k], &w[k], f, t));
+            .for_each(|(k, (f, t))| self.apply(k, f, t));
     }
 }
 
@@ -91,6 +93,56 @@ pub struct ContactRecord {
     pub spring: Vec3,
 }
 
+/// The mirror slots: force and torque on the second particle of each pair.
+#[derive(Debug, Clone, Default)]
+pub struct Mirrors {
+    pub force: Vec<Vec3>,
+    /// Empty when the law has no friction.
+    pub torque: Vec<Vec3>,
+}
+
+impl Mirrors {
+    /// Sizes the slots for `list` (torques only `with_torque`).
+    pub fn resize(&mut self, list: &NeighborList, with_torque: bool) {
+        let n = list.entries.len();
+        self.force.clear();
+        self.force.resize(n, Vec3::zeros());
+        self.torque.clear();
+        if with_torque {
+            self.torque.resize(n, Vec3::zeros());
+        }
+    }
+}
+
+/// Shared write access to slots of which each index is written by exactly one pair.
+#[derive(Clone, Copy)]
+struct SlotWriter {
+    ptr: *mut Vec3,
+    len: usize,
+}
+
+// SAFETY: the writer is only used by `pair_pass`, where every slot index occurs in exactly one
+// entry of the neighbour list (checked by `neighbor::tests`), so no two threads write the same
+// element and no element is read during the pass.
+unsafe impl Send for SlotWriter {}
+unsafe impl Sync for SlotWriter {}
+
+impl SlotWriter {
+    fn new(v: &mut [Vec3]) -> Self {
+        SlotWriter {
+            ptr: v.as_mut_ptr(),
+            len: v.len(),
+        }
+    }
+
+    #[inline(always)]
+    fn write(self, at: usize, value: Vec3) {
+        assert!(at < self.len);
+        // SAFETY: in bounds (checked above); exclusive by the invariant on the type.
+        unsafe { self.ptr.add(at).write(value) }
+    }
+}
+
 /// What a pass found besides the forces.
 #[derive(Debug, Clone, Copy)]
 pub struct PassSummary {
@@ -99,6 +151,20 @@ pub struct PassSummary {
     /// Whether every contact sum is finite.
     pub finite: bool,
 }
+
+impl PassSummary {
+    fn merge(self, o: PassSummary) -> PassSummary {
+        PassSummary {
+            worst: self.worst.max(o.worst),
+            finite: self.finite && o.finite,
+        }
+    }
+}
+
+const CLEAN: PassSummary = PassSummary {
+    worst: 0.0,
+    finite: true,
+};
 
 /// Splits `v` into consecutive pieces of the given lengths.
 fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
@@ -111,19 +177,19 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
     out
 }
 
-/// Evaluates every particle's contacts into `force` (and `torque` when the law has friction),
-/// advances the springs, adds `body` forces if given, and returns the summary and, when
+/// First sweep: every particle's own pairs into `force` (and `torque` with friction) and the
+/// mirror slots; advances the springs. Returns the largest relative overlap and, when
 /// `record`, the touching pairs sorted by (i, j).
 #[allow(clippy::too_many_arguments)]
-pub fn force_pass<N: NormalLaw, T: TangentialLaw>(
+pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
     springs: &mut [Vec3],
     force: &mut [Vec3],
     torque: &mut [Vec3],
-    body: Option<&BodyForces<'_>>,
+    mirrors: &mut Mirrors,
     record: bool,
-) -> (PassSummary, Vec<ContactRecord>) {
+) -> (f64, Vec<ContactRecord>) {
     let n = force.len();
     let chunks = n.div_ceil(CHUNK);
     let bounds = |c: usize| (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -138,19 +204,13 @@ pub fn force_pass<N: NormalLaw, T: TangentialLaw>(
     } else {
         (0..chunks).map(|_| <&mut [Vec3]>::default()).collect()
     };
-    let work = force
-        .par_chunks_mut(CHUNK)
-        .zip(torque.par_chunks_mut(CHUNK))
-        .zip(spring_pieces.into_par_iter())
-        .enumerate();
+    let slot_force = SlotWriter::new(&mut mirrors.force);
+    let slot_torque = SlotWriter::new(&mut mirrors.torque);
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         let (lo, _) = bounds(c);
         let mut rec = Vec::new();
-        let mut summary = PassSummary {
-            worst: 0.0,
-            finite: true,
-        };
+        let mut worst: f64 = 0.0;
         let mut at = 0;
         for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
             let k = lo + m;
@@ -161,78 +221,72 @@ pub fn force_pass<N: NormalLaw, T: TangentialLaw>(
                 &mut []
             };
             at += len;
-            let (worst, ok) =
-                particle::<N, T>(inp, list, k, xk, fk, tk, record.then_some(&mut rec));
-            if let Some(b) = body {
-                b.apply(
-                    k,
-                    &inp.damping_velocity[k],
-                    &inp.damping_angular_velocity[k],
-                    fk,
-                    tk,
-                );
-            }
-            summary.worst = summary.worst.max(worst);
-            summary.finite &= ok;
+            let w = own_pairs::<N, T, PREDICTED>(
+                inp,
+                list,
+                k,
+                xk,
+                fk,
+                tk,
+                (slot_force, slot_torque),
+                record.then_some(&mut rec),
+            );
+            worst = worst.max(w);
         }
-        (summary, rec)
+        (worst, rec)
     };
-    let merge = |a: (PassSummary, Vec<ContactRecord>), b: (PassSummary, Vec<ContactRecord>)| {
-        let (sa, mut ra) = a;
-        let (sb, rb) = b;
-        ra.extend(rb);
-        (
-            PassSummary {
-                worst: sa.worst.max(sb.worst),
-                finite: sa.finite && sb.finite,
+    let (worst, mut records) = force
+        .par_chunks_mut(CHUNK)
+        .zip(torque.par_chunks_mut(CHUNK))
+        .zip(spring_pieces.into_par_iter())
+        .enumerate()
+        .map(run)
+        .reduce(
+            || (0.0, Vec::new()),
+            |(wa, mut ra), (wb, rb)| {
+                ra.extend(rb);
+                (wa.max(wb), ra)
             },
-            ra,
-        )
-    };
-    let empty = || {
-        (
-            PassSummary {
-                worst: 0.0,
-                finite: true,
-            },
-            Vec::new(),
-        )
-    };
-    let (summary, mut records) = work.map(run).reduce(empty, merge);
+        );
     if record {
         records.par_sort_unstable_by_key(|r| (r.i, r.j));
     }
-    (summary, records)
+    (worst, records)
 }
 
-/// Sums the contacts of internal particle `k` into `f`, `t`; returns the largest overlap over
-/// its radius and whether the sums are finite.
+/// Evaluates the own pairs of internal particle `k` into `f`, `t` and the partners' mirror
+/// slots; returns the largest overlap relative to the radius of either partner.
 #[inline(always)]
-fn particle<N: NormalLaw, T: TangentialLaw>(
+#[allow(clippy::too_many_arguments)]
+fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
-    k: usize,
+    a: usize,
     springs: &mut [Vec3],
     f: &mut Vec3,
     t: &mut Vec3,
+    (slot_force, slot_torque): (SlotWriter, SlotWriter),
     mut record: Option<&mut Vec<ContactRecord>>,
-) -> (f64, bool) {
+) -> f64 {
     let mut fs = Vec3::zeros();
     let mut ts = Vec3::zeros();
     let mut worst: f64 = 0.0;
-    for (m, e) in list.of(k).iter().enumerate() {
-        let j = e.j as usize;
-        let first = e.owner_is_first();
-        let (a, b) = if first { (k, j) } else { (j, k) };
-        let mut branch = inp.position[a] - inp.position[b];
+    let xa = inp.position[a];
+    let ra = inp.radius[a];
+    for (m, e) in list.of(a).iter().enumerate() {
+        let b = e.j as usize;
+        let slot = e.slot as usize;
+        let mut branch = xa - inp.position[b];
         if e.image() != ZERO_IMAGE {
             branch += inp.images[e.image() as usize];
         }
-        let (ra, rb) = (inp.radius[a], inp.radius[b]);
+        let rb = inp.radius[b];
         let Some(g) = ContactGeometry::new(branch, ra, rb) else {
             if T::ACTIVE {
                 springs[m] = Vec3::zeros();
+                slot_torque.write(slot, Vec3::zeros());
             }
+            slot_force.write(slot, Vec3::zeros());
             continue;
         };
         let params = inp.table.get(inp.material[a], inp.material[b]);
@@ -240,7 +294,11 @@ fn particle<N: NormalLaw, T: TangentialLaw>(
             Some(l) => l * branch,
             None => Vec3::zeros(),
         };
-        let v_damp = inp.damping_velocity[a] - inp.damping_velocity[b] + affine;
+        let v_ab = inp.velocity[a] - inp.velocity[b] + affine;
+        let v_damp = match inp.damping {
+            Some((dv, _)) if PREDICTED => dv[a] - dv[b] + affine,
+            _ => v_ab,
+        };
         let mut f_n = N::force(params, g.overlap, g.overlap_rate(&v_damp), g.d_eff);
         if inp.attraction == Attraction::Clamped {
             f_n = f_n.max(0.0);
@@ -248,51 +306,100 @@ fn particle<N: NormalLaw, T: TangentialLaw>(
         let mut force = g.normal * f_n;
         let (mut torque_a, mut torque_b) = (Vec3::zeros(), Vec3::zeros());
         if T::ACTIVE {
-            let xi = &mut springs[m];
             let n = g.normal;
             let tangential_part = |v: Vec3| v - n * v.dot(&n);
-            let v_ab = inp.velocity[a] - inp.velocity[b] + affine;
-            let spin = inp.angular_velocity[a] * ra + inp.angular_velocity[b] * rb;
+            let w = inp.angular_velocity;
+            let spin = w[a] * ra + w[b] * rb;
             let v_slip = tangential_part(v_ab - spin.cross(&n));
-            let spin_d =
-                inp.damping_angular_velocity[a] * ra + inp.damping_angular_velocity[b] * rb;
-            let v_td = tangential_part(v_damp - spin_d.cross(&n));
+            let v_td = match inp.damping {
+                Some((_, dw)) if PREDICTED => {
+                    let spin_d = dw[a] * ra + dw[b] * rb;
+                    tangential_part(v_damp - spin_d.cross(&n))
+                }
+                _ => v_slip,
+            };
             let kt = T::stiffness(params, g.overlap, g.d_eff);
-            let u = tangential::update(xi, &n, &v_slip, &v_td, kt, params, f_n, inp.dt);
+            let u =
+                tangential::update(&mut springs[m], &n, &v_slip, &v_td, kt, params, f_n, inp.dt);
             force += u.force;
             let arm = n.cross(&u.force);
             torque_a = -arm * ra;
             torque_b = -arm * rb;
+            slot_torque.write(slot, torque_b);
         }
-        worst = worst.max(g.overlap);
-        if first {
-            fs += force;
-            ts += torque_a;
-            if let Some(rec) = record.as_deref_mut() {
-                rec.push(ContactRecord {
-                    i: inp.ids[a],
-                    j: inp.ids[b],
-                    image: e.image(),
-                    force: PairForce {
-                        force,
-                        torque_i: torque_a,
-                        torque_j: torque_b,
-                        normal_force: f_n,
-                        overlap: g.overlap,
-                    },
-                    spring: if T::ACTIVE { springs[m] } else { Vec3::zeros() },
-                });
-            }
-        } else {
-            fs -= force;
-            ts += torque_b;
+        slot_force.write(slot, -force);
+        worst = worst.max(g.overlap / ra).max(g.overlap / rb);
+        fs += force;
+        ts += torque_a;
+        if let Some(rec) = record.as_deref_mut() {
+            rec.push(ContactRecord {
+                i: inp.ids[a],
+                j: inp.ids[b],
+                image: e.image(),
+                force: PairForce {
+                    force,
+                    torque_i: torque_a,
+                    torque_j: torque_b,
+                    normal_force: f_n,
+                    overlap: g.overlap,
+                },
+                spring: if T::ACTIVE { springs[m] } else { Vec3::zeros() },
+            });
         }
     }
     *f = fs;
-    let mut ok = fs.iter().all(|v| v.is_finite());
     if T::ACTIVE {
         *t = ts;
-        ok &= ts.iter().all(|v| v.is_finite());
     }
-    (worst / inp.radius[k], ok)
+    worst
+}
+
+/// Second sweep: adds every particle's mirror slots to its force (and torque `with_torque`),
+/// checks that the contact sums are finite, then adds `body` forces if given.
+pub fn complete(
+    list: &NeighborList,
+    mirrors: &Mirrors,
+    force: &mut [Vec3],
+    torque: &mut [Vec3],
+    with_torque: bool,
+    body: Option<&BodyForces<'_>>,
+) -> PassSummary {
+    let one = |k: usize, f: &mut Vec3, t: &mut Vec3| -> bool {
+        let (s, e) = (
+            list.mirror_offsets[k] as usize,
+            list.mirror_offsets[k + 1] as usize,
+        );
+        let mut fs = *f;
+        for m in &mirrors.force[s..e] {
+            fs += m;
+        }
+        *f = fs;
+        let mut ok = fs.iter().all(|v| v.is_finite());
+        if with_torque {
+            let mut ts = *t;
+            for m in &mirrors.torque[s..e] {
+                ts += m;
+            }
+            *t = ts;
+            ok &= ts.iter().all(|v| v.is_finite());
+        }
+        if let Some(b) = body {
+            b.apply(k, f, t);
+        }
+        ok
+    };
+    let finite = force
+        .par_chunks_mut(CHUNK)
+        .zip(torque.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(c, (f, t))| {
+            let lo = c * CHUNK;
+            let mut ok = true;
+            for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
+                ok &= one(lo + m, fk, tk);
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a && b);
+    CLEAN.merge(PassSummary { worst: 0.0, finite })
 }

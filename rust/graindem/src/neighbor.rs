@@ -1,6 +1,5 @@
-//! Neighbour search: for every particle, the list of particles whose surfaces are closer than a
-//! skin (a full list: each pair appears in the lists of both partners), rebuilt only when the
-//! motion since the last build could have brought a missed pair into contact.
+//! Neighbour search: the pairs of particles whose surfaces are closer than a skin, rebuilt only
+//! when the motion since the last build could have brought a missed pair into contact.
 //!
 //! Rebuild criterion: with Δ the largest displacement of a particle relative to the affine field
 //! since the build and F = h h_build⁻¹ the box deformation since then, a pair further apart than
@@ -16,11 +15,14 @@
 //! size of the scene. The caller keeps the particle arrays in this order ([`spatial_order`]
 //! returns the permutation) and translates back to particle ids at its boundary.
 //!
-//! Each pair {a, b} is described from the particle with the smaller id, a: branch vector
-//! l = x_a − x_b + h·image, and its test and force are always computed in that orientation, from
-//! either list, so both partners see exactly opposite results. Each list is sorted by the id of
-//! the partner: a particle's force is summed in a fixed order, independent of the internal order,
-//! of when the list was built, and of the number of threads.
+//! Each pair {a, b} belongs to the particle with the smaller id, a: it is listed once, among a's
+//! entries (sorted by the id of b), with the image of b (branch vector l = x_a − x_b + h·image)
+//! and the index of a slot among b's *mirror slots*. The force pass evaluates the pair from a,
+//! adds the result to a's sum and writes the opposite force into that slot; b then adds its slots
+//! in the order of its partners' ids. So every pair is evaluated once, every slot is written by
+//! exactly one pair, and each particle's sum runs in a fixed order (own pairs by partner id, then
+//! mirror slots by partner id) that depends neither on the internal order, nor on when the list
+//! was built, nor on the number of threads.
 
 use rayon::prelude::*;
 
@@ -33,7 +35,6 @@ const BRUTE_FORCE_BELOW: usize = 64;
 
 /// Index of the zero image in [`image_index`] (images are −1, 0 or 1 per axis).
 pub const ZERO_IMAGE: u32 = 13;
-const FIRST: u32 = 1 << 5;
 
 /// The 27 images (n_x, n_y, n_z) ∈ {−1, 0, 1}³, indexed by [`image_index`].
 pub fn image_index(image: [i32; 3]) -> u32 {
@@ -46,30 +47,21 @@ pub fn image_of(index: u32) -> [i32; 3] {
     [k % 3 - 1, (k / 3) % 3 - 1, k / 9 - 1]
 }
 
-/// One entry of a particle's list: the partner (internal index) and the pair's image, plus
-/// whether the owner of the list is the pair's first particle a.
+/// One pair {a, b} in the list of its first particle a: the partner b (internal index), the
+/// image of b relative to a, and b's mirror slot that receives the force on b.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Entry {
     pub j: u32,
-    code: u32,
+    image: u32,
+    /// Index of the mirror slot (in `NeighborList::mirror_offsets` numbering).
+    pub slot: u32,
 }
 
 impl Entry {
-    fn new(j: u32, image: [i32; 3], owner_is_first: bool) -> Self {
-        let code = image_index(image) | if owner_is_first { FIRST } else { 0 };
-        Entry { j, code }
-    }
-
     /// Index of the image of b relative to a, see [`image_index`].
     #[inline(always)]
     pub fn image(self) -> u32 {
-        self.code & (FIRST - 1)
-    }
-
-    /// True when the owner of the list is the pair's first particle a (the smaller id).
-    #[inline(always)]
-    pub fn owner_is_first(self) -> bool {
-        self.code & FIRST != 0
+        self.image
     }
 }
 
@@ -252,12 +244,16 @@ pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, source: &[u32]) {
     *v = new;
 }
 
-/// The full neighbour lists in compressed rows over the internal order.
+/// The pair lists in compressed rows over the internal order.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
-    /// Particle k's entries are `entries[offsets[k]..offsets[k+1]]`, sorted by partner id.
+    /// Particle k's pairs (those whose partner has a larger id) are
+    /// `entries[offsets[k]..offsets[k+1]]`, sorted by partner id.
     pub offsets: Vec<u32>,
     pub entries: Vec<Entry>,
+    /// Particle k's mirror slots (one per pair whose partner has a smaller id) are
+    /// `mirror_offsets[k]..mirror_offsets[k+1]`, in the order of the partners' ids.
+    pub mirror_offsets: Vec<u32>,
     skin: f64,
     range: f64,
     reference: Vec<Vec3>,
@@ -304,12 +300,12 @@ impl NeighborList {
         self.range
     }
 
-    /// Number of candidate pairs (each counted once).
+    /// Number of candidate pairs.
     pub fn pair_count(&self) -> usize {
-        self.entries.len() / 2
+        self.entries.len()
     }
 
-    /// The entries of internal particle k.
+    /// The pairs of internal particle k (partners with larger ids).
     #[inline(always)]
     pub fn of(&self, k: usize) -> &[Entry] {
         &self.entries[self.offsets[k] as usize..self.offsets[k + 1] as usize]
@@ -328,10 +324,10 @@ impl NeighborList {
         let n = position.len();
         let skin = self.skin;
         let periodic = boundary.periodic();
-        // The test of the pair {k, j}, always in the orientation of its first particle.
-        let entry = |k: usize, j: usize| -> Option<Entry> {
-            let first = ids[k] < ids[j];
-            let (a, b) = if first { (k, j) } else { (j, k) };
+        // The test of the pair {k, j}, always in the orientation of its first particle; both
+        // partners find it (or not) alike.
+        let test = |k: usize, j: usize| -> Option<(u32, u32)> {
+            let (a, b) = if ids[k] < ids[j] { (k, j) } else { (j, k) };
             let (image, d) = match periodic {
                 Some(bx) => {
                     let image = bx.minimum_image_shift(&position[a], &position[b]);
@@ -340,10 +336,11 @@ impl NeighborList {
                 None => ([0; 3], position[a] - position[b]),
             };
             let cut = radius[a] + radius[b] + skin;
-            (d.norm_squared() < cut * cut).then(|| Entry::new(j as u32, image, first))
+            (d.norm_squared() < cut * cut).then(|| (j as u32, image_index(image)))
         };
+        // Every particle's partners of both kinds, sorted by id: (partner, image).
         let chunk = 512usize;
-        let parts: Vec<(Vec<u32>, Vec<Entry>)> = (0..n.div_ceil(chunk))
+        let parts: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..n.div_ceil(chunk))
             .into_par_iter()
             .map(|c| {
                 let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
@@ -353,7 +350,7 @@ impl NeighborList {
                     let before = out.len();
                     match &order.search {
                         Search::AllPairs => {
-                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| entry(k, j)))
+                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| test(k, j)))
                         }
                         Search::Cells {
                             dims,
@@ -363,25 +360,70 @@ impl NeighborList {
                             cell_of,
                         } => for_each_cell_near(dims, *periodic, cell_of[k], |c| {
                             let (s, e) = (start[c] as usize, end[c] as usize);
-                            out.extend((s..e).filter(|&j| j != k).filter_map(|j| entry(k, j)));
+                            out.extend((s..e).filter(|&j| j != k).filter_map(|j| test(k, j)));
                         }),
                     }
-                    out[before..].sort_unstable_by_key(|e| ids[e.j as usize]);
+                    out[before..].sort_unstable_by_key(|e| ids[e.0 as usize]);
                     counts.push((out.len() - before) as u32);
                 }
                 (counts, out)
             })
             .collect();
+        let mut all_offsets = Vec::with_capacity(n + 1);
+        all_offsets.push(0usize);
+        let mut all = Vec::new();
+        for (counts, out) in parts {
+            for c in counts {
+                let last = *all_offsets.last().expect("starts with 0");
+                all_offsets.push(last + c as usize);
+            }
+            all.extend_from_slice(&out);
+        }
+        // Split each row: partners with smaller ids come first (they are the mirror slots).
+        let lower: Vec<usize> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let row = &all[all_offsets[k]..all_offsets[k + 1]];
+                row.partition_point(|e| ids[e.0 as usize] < ids[k])
+            })
+            .collect();
+        self.mirror_offsets.clear();
+        self.mirror_offsets.reserve(n + 1);
+        self.mirror_offsets.push(0);
         self.offsets.clear();
         self.offsets.reserve(n + 1);
         self.offsets.push(0);
+        for k in 0..n {
+            let row = all_offsets[k + 1] - all_offsets[k];
+            let m = *self.mirror_offsets.last().expect("starts with 0");
+            self.mirror_offsets.push(m + lower[k] as u32);
+            let o = *self.offsets.last().expect("starts with 0");
+            self.offsets.push(o + (row - lower[k]) as u32);
+        }
+        let mirror_offsets = &self.mirror_offsets;
+        let rows: Vec<Vec<Entry>> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let row = &all[all_offsets[k] + lower[k]..all_offsets[k + 1]];
+                row.iter()
+                    .map(|&(j, image)| {
+                        let jr = &all
+                            [all_offsets[j as usize]..all_offsets[j as usize] + lower[j as usize]];
+                        let at = jr
+                            .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
+                            .expect("the test is symmetric, so the partner lists k");
+                        Entry {
+                            j,
+                            image,
+                            slot: mirror_offsets[j as usize] + at as u32,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         self.entries.clear();
-        for (counts, out) in parts {
-            for c in counts {
-                let last = *self.offsets.last().expect("starts with 0");
-                self.offsets.push(last + c);
-            }
-            self.entries.extend_from_slice(&out);
+        for r in rows {
+            self.entries.extend_from_slice(&r);
         }
         self.range = order.range;
         self.reference.clear();
@@ -419,11 +461,11 @@ impl NeighborList {
         2.0 * max_displacement2.sqrt() + strain * self.range > self.skin
     }
 
-    /// Finds the entry of internal particle k whose partner has id `partner` (`id_of` maps
-    /// internal indices to ids).
-    pub fn find(&self, k: usize, partner: u32, id_of: &[u32]) -> Option<usize> {
-        let list = self.of(k);
-        list.binary_search_by_key(&partner, |e| id_of[e.j as usize])
+    /// The entry of the pair of particles `i` < `j` (ids), given the internal index of each id.
+    pub fn find(&self, i: u32, j: u32, rank: &[u32], ids: &[u32]) -> Option<usize> {
+        let k = rank[i as usize] as usize;
+        self.of(k)
+            .binary_search_by_key(&j, |e| ids[e.j as usize])
             .ok()
             .map(|at| self.offsets[k] as usize + at)
     }
@@ -567,11 +609,8 @@ mod tests {
         for k in 0..n {
             for e in list.of(k) {
                 let (i, j) = (ids[k], ids[e.j as usize]);
-                if e.owner_is_first() {
-                    found.push((i, j, image_of(e.image())));
-                } else {
-                    assert!(j < i);
-                }
+                assert!(i < j);
+                found.push((i, j, image_of(e.image())));
             }
         }
         found.sort_unstable();
@@ -590,19 +629,30 @@ mod tests {
     }
 
     #[test]
-    fn lists_are_symmetric_and_sorted_by_partner_id() {
+    fn every_mirror_slot_belongs_to_one_pair_in_partner_id_order() {
         let n = 500;
         let (pos, rad, b) = scene(n, 3);
         let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
+        let mut owner = vec![u32::MAX; list.entries.len()];
         for k in 0..n {
             let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
             assert!(partners.windows(2).all(|w| w[0] < w[1]));
             for e in list.of(k) {
-                let back = list.find(e.j as usize, ids[k], &ids).expect("mirror entry");
-                let m = list.entries[back];
-                assert_eq!(m.image(), e.image());
-                assert_ne!(m.owner_is_first(), e.owner_is_first());
+                let j = e.j as usize;
+                let slots = list.mirror_offsets[j]..list.mirror_offsets[j + 1];
+                assert!(slots.contains(&e.slot));
+                assert_eq!(owner[e.slot as usize], u32::MAX, "slot written twice");
+                owner[e.slot as usize] = ids[k];
             }
+        }
+        assert!(owner.iter().all(|&o| o != u32::MAX));
+        for j in 0..n {
+            let (s, e) = (
+                list.mirror_offsets[j] as usize,
+                list.mirror_offsets[j + 1] as usize,
+            );
+            assert!(owner[s..e].windows(2).all(|w| w[0] < w[1]));
+            assert!(owner[s..e].iter().all(|&o| o < ids[j]));
         }
     }
 

@@ -26,7 +26,9 @@ use crate::contact::{
     MindlinTangential, NormalLaw, NormalModel, PairForce, PairTable, TangentialModel,
 };
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
-use crate::forces::{force_pass, BodyForces, ContactRecord, ForceInputs, PassSummary};
+use crate::forces::{
+    complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary,
+};
 use crate::integrate::{Integrator, Sweep};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{carry_over, image_offsets, spatial_order, NeighborList, ZERO_IMAGE};
@@ -380,6 +382,8 @@ impl Simulation {
             if let (Some(old), Some(list)) = (old, self.neighbors.as_mut()) {
                 list.count_builds_from(&old);
             }
+            let list = self.neighbors.as_ref().expect("built above");
+            self.work.mirrors.resize(list, model.has_friction());
             Ok(())
         })
     }
@@ -390,68 +394,92 @@ impl Simulation {
     /// the touching pairs for measurements.
     fn compute_forces(&mut self, record: bool) -> Result<()> {
         let predicted = self.predicted();
+        let rotation = self.rotation();
         let mut summary = PassSummary {
             worst: 0.0,
             finite: true,
         };
         let w = &mut self.work;
+        let (dv, dw) = if predicted {
+            (&w.damping_velocity, &w.damping_angular_velocity)
+        } else {
+            (&w.velocity, &w.angular_velocity)
+        };
         let body = BodyForces {
             gravity: self.params.gravity,
             damping: self.params.background_damping,
             rotational_damping: self.params.rotational_damping,
             mass: &w.mass,
+            velocity: dv,
+            angular_velocity: dw,
         };
         let body_active = body.active();
         let fuse_body = body_active && self.bonds.is_empty();
-        if let (Some(model), Some(list)) = (self.model, self.neighbors.as_ref()) {
-            let images = image_offsets(self.boundary.periodic());
-            let gradient = self
-                .boundary
-                .periodic()
-                .filter(|b| b.is_deforming())
-                .map(|b| *b.velocity_gradient());
-            let (dv, dw) = if predicted {
-                (&w.damping_velocity, &w.damping_angular_velocity)
-            } else {
-                (&w.velocity, &w.angular_velocity)
-            };
-            let inp = ForceInputs {
-                position: &w.position,
-                velocity: &w.velocity,
-                angular_velocity: &w.angular_velocity,
-                damping_velocity: dv,
-                damping_angular_velocity: dw,
-                radius: &w.radius,
-                material: &w.material,
-                ids: &w.ids,
-                table: &self.table,
-                images: &images,
-                velocity_gradient: gradient,
-                attraction: model.attraction,
-                dt: self.params.dt,
-            };
-            let out = Outputs {
-                springs: &mut w.springs,
-                force: &mut w.force,
-                torque: &mut w.torque,
-                body: fuse_body.then_some(&body),
-                record,
-            };
-            let (s, records) = match model.normal {
-                NormalModel::Linear => dispatch_t::<LinearSpringDashpot>(model, &inp, list, out),
-                NormalModel::Hertz => dispatch_t::<HertzKuwabaraKono>(model, &inp, list, out),
-            };
-            summary = s;
-            if record {
-                self.contacts = records;
+        let contacts_done = match (self.model, self.neighbors.as_ref()) {
+            (Some(model), Some(list)) => {
+                let images = image_offsets(self.boundary.periodic());
+                let gradient = self
+                    .boundary
+                    .periodic()
+                    .filter(|b| b.is_deforming())
+                    .map(|b| *b.velocity_gradient());
+                let inp = ForceInputs {
+                    position: &w.position,
+                    velocity: &w.velocity,
+                    angular_velocity: &w.angular_velocity,
+                    damping: predicted.then_some((dv.as_slice(), dw.as_slice())),
+                    radius: &w.radius,
+                    material: &w.material,
+                    ids: &w.ids,
+                    table: &self.table,
+                    images: &images,
+                    velocity_gradient: gradient,
+                    attraction: model.attraction,
+                    dt: self.params.dt,
+                };
+                let out = Outputs {
+                    springs: &mut w.springs,
+                    force: &mut w.force,
+                    torque: &mut w.torque,
+                    mirrors: &mut w.mirrors,
+                    record,
+                };
+                let (worst, records) = match (model.normal, predicted) {
+                    (NormalModel::Linear, false) => {
+                        dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
+                    }
+                    (NormalModel::Linear, true) => {
+                        dispatch_t::<LinearSpringDashpot, true>(model, &inp, list, out)
+                    }
+                    (NormalModel::Hertz, false) => {
+                        dispatch_t::<HertzKuwabaraKono, false>(model, &inp, list, out)
+                    }
+                    (NormalModel::Hertz, true) => {
+                        dispatch_t::<HertzKuwabaraKono, true>(model, &inp, list, out)
+                    }
+                };
+                if record {
+                    self.contacts = records;
+                }
+                summary = complete(
+                    list,
+                    &w.mirrors,
+                    &mut w.force,
+                    &mut w.torque,
+                    rotation,
+                    fuse_body.then_some(&body),
+                );
+                summary.worst = worst;
+                true
             }
-        } else {
-            self.work.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-            if record {
-                self.contacts.clear();
+            _ => {
+                w.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+                if record {
+                    self.contacts.clear();
+                }
+                false
             }
-        }
-        let contacts_done = self.model.is_some() && self.neighbors.is_some();
+        };
         if !self.bonds.is_empty() {
             self.add_bonds();
         }
@@ -467,8 +495,10 @@ impl Simulation {
                 damping: self.params.background_damping,
                 rotational_damping: self.params.rotational_damping,
                 mass: &w.mass,
+                velocity: v,
+                angular_velocity: om,
             };
-            body.add(v, om, &mut w.force, &mut w.torque);
+            body.add(&mut w.force, &mut w.torque);
         }
         if !summary.finite || summary.worst > self.params.max_overlap_fraction {
             self.forces_valid = false;
@@ -501,7 +531,7 @@ impl Simulation {
         if let Some(list) = &self.neighbors {
             let images = image_offsets(self.boundary.periodic());
             for k in 0..w.len() {
-                for e in list.of(k).iter().filter(|e| e.owner_is_first()) {
+                for e in list.of(k) {
                     let j = e.j as usize;
                     let mut branch = w.position[k] - w.position[j];
                     if e.image() != ZERO_IMAGE {
@@ -793,7 +823,7 @@ impl Simulation {
             let mut list = list;
             let mut work = work;
             list.restore_reference_h(s.neighbor_reference_h);
-            let entry = |field: String, i: u32, j: u32| -> Result<(usize, usize)> {
+            let entry = |field: String, i: u32, j: u32| -> Result<usize> {
                 let missing = || {
                     invalid(
                         field.clone(),
@@ -803,25 +833,19 @@ impl Simulation {
                 if i as usize >= n || j as usize >= n || i >= j {
                     return Err(missing());
                 }
-                let (ki, kj) = (
-                    work.rank[i as usize] as usize,
-                    work.rank[j as usize] as usize,
-                );
-                let a = list.find(ki, j, &work.ids).ok_or_else(missing)?;
-                let b = list.find(kj, i, &work.ids).ok_or_else(missing)?;
-                Ok((a, b))
+                list.find(i, j, &work.rank, &work.ids).ok_or_else(missing)
             };
             if model.has_friction() {
                 work.springs = vec![Vec3::zeros(); list.entries.len()];
                 for (k, (i, j, xi)) in s.springs.iter().enumerate() {
-                    let (a, b) = entry(format!("springs[{k}]"), *i, *j)?;
+                    let a = entry(format!("springs[{k}]"), *i, *j)?;
                     work.springs[a] = *xi;
-                    work.springs[b] = *xi;
                 }
             }
+            work.mirrors.resize(&list, model.has_friction());
             let mut contacts = Vec::with_capacity(s.contacts.len());
             for (k, (i, j, pf)) in s.contacts.iter().enumerate() {
-                let (a, _) = entry(format!("contacts[{k}]"), *i, *j)?;
+                let a = entry(format!("contacts[{k}]"), *i, *j)?;
                 contacts.push(ContactRecord {
                     i: *i,
                     j: *j,
@@ -853,24 +877,24 @@ impl Simulation {
 }
 
 /// Where a force pass writes.
-struct Outputs<'a, 'b> {
+struct Outputs<'a> {
     springs: &'a mut [Vec3],
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
-    body: Option<&'a BodyForces<'b>>,
+    mirrors: &'a mut Mirrors,
     record: bool,
 }
 
-fn dispatch_t<N: NormalLaw>(
+fn dispatch_t<N: NormalLaw, const P: bool>(
     model: ContactModel,
     inp: &ForceInputs<'_>,
     list: &NeighborList,
-    o: Outputs<'_, '_>,
-) -> (PassSummary, Vec<ContactRecord>) {
-    let (s, f, t, b, r) = (o.springs, o.force, o.torque, o.body, o.record);
+    o: Outputs<'_>,
+) -> (f64, Vec<ContactRecord>) {
+    let (s, f, t, m, r) = (o.springs, o.force, o.torque, o.mirrors, o.record);
     match model.tangential {
-        TangentialModel::Frictionless => force_pass::<N, Frictionless>(inp, list, s, f, t, b, r),
-        TangentialModel::Linear => force_pass::<N, LinearTangential>(inp, list, s, f, t, b, r),
-        TangentialModel::Mindlin => force_pass::<N, MindlinTangential>(inp, list, s, f, t, b, r),
+        TangentialModel::Frictionless => pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r),
+        TangentialModel::Linear => pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r),
+        TangentialModel::Mindlin => pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r),
     }
 }

@@ -8,6 +8,7 @@
 
 use rayon::prelude::*;
 
+use crate::forces::Mirrors;
 use crate::math::Vec3;
 use crate::neighbor::permute;
 use crate::particles::Particles;
@@ -34,6 +35,8 @@ pub(crate) struct Workspace {
     pub material: Vec<u32>,
     /// Tangential springs ξ, one per neighbour-list entry (empty when frictionless).
     pub springs: Vec<Vec3>,
+    /// The mirror slots of the neighbour list.
+    pub mirrors: Mirrors,
 }
 
 impl Workspace {
@@ -64,6 +67,7 @@ impl Workspace {
             inv_inertia: p.inv_inertia.clone(),
             material: p.material.clone(),
             springs: Vec::new(),
+            mirrors: Mirrors::default(),
         }
     }
 

@@ -1,0 +1,175 @@
+"""graindem against LAMMPS's classic granular styles on the scenes of the peers' table.
+
+For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 4096 packing tiled
+2×2×2; see `packings.py`) the same static configuration is
+1. written as a LAMMPS deck; the contact pressure (pair virial) and contact count of both codes
+   are printed with their difference;
+2. timed round-robin — graindem 1 and 2 threads, LAMMPS 1 and 2 MPI ranks, one after the other,
+   repeated — each with its own stepping-loop timer (graindem: wall time of `Simulation.run`,
+   set-up and the first force evaluation excluded; LAMMPS: "Loop time").
+The table goes into the `peers` section of BENCHMARKS.md. The machine is shared, so only the
+ratios of one run mean anything.
+
+    python benchmarks/peers.py [--reps 3] [--steps 5000] [--large-steps 1000] [--scenes ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import packings  # noqa: E402
+import report  # noqa: E402
+
+from graindem.io import lammps_deck  # noqa: E402
+
+LAMMPS_STYLE = {"S-Hertz": "gran/hertz/history", "S-linear": "gran/hooke"}
+
+
+def graindem_time(p: packings.Packing, spec: packings.SceneSpec, threads: int, steps: int
+                  ) -> tuple[float, float]:
+    """(seconds for ``steps`` steps, contacts per particle at the end)."""
+    sim = packings.simulation(p, spec, threads=threads)
+    sim.pressure()  # first force evaluation, outside the timed loop
+    t0 = time.perf_counter()
+    sim.run(steps)
+    seconds = time.perf_counter() - t0
+    return seconds, 2.0 * len(sim.contacts()["i"]) / p.n
+
+
+def lammps_time(deck: lammps_deck.Deck, ranks: int) -> tuple[float, float]:
+    res = lammps_deck.run(deck, ranks=ranks, timeout=3600)
+    loop = res.timed
+    return loop.seconds, 2.0 * loop.rows[-1].contacts / loop.atoms
+
+
+def compare_static(sim, res: lammps_deck.LammpsResult) -> str:
+    p_g, c_g = sim.pressure(), len(sim.contacts()["i"])
+    row = res.initial
+    line = (f"pressure graindem {p_g:.12e} Pa, LAMMPS {row.pressure:.12e} Pa, relative "
+            f"difference {(row.pressure - p_g) / p_g:.2e}; contacts graindem {c_g}, LAMMPS "
+            f"{row.contacts}, difference {row.contacts - c_g}")
+    print("   ", line, flush=True)
+    return line
+
+
+def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[list, str]:
+    spec = packings.S_HERTZ if name == "S-Hertz" else packings.S_LINEAR
+    base = packings.packing(spec, 4096)
+    p = base if n == 4096 else base.tiled((2, 2, 2))
+    assert p.n == n
+    sim = packings.simulation(p, spec)
+    deck = lammps_deck.write_deck(sim, workdir / f"{name}-{n}", steps=steps)
+    assert deck.pair_style.style == LAMMPS_STYLE[name], deck.pair_style
+    print(f"{name} N = {n}: φ = {p.volume_fraction():.4f}, {deck.pair_style.command()}",
+          flush=True)
+    static = compare_static(sim, lammps_deck.run(deck, timeout=600))
+    del sim
+    configs = [("graindem", 1), ("graindem", 2), ("LAMMPS", 1), ("LAMMPS", 2)]
+    seconds: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
+    z: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
+    for rep in range(reps):
+        for code, threads in configs:
+            if code == "graindem":
+                s, zz = graindem_time(p, spec, threads, steps)
+            else:
+                s, zz = lammps_time(deck, threads)
+            seconds[(code, threads)].append(s)
+            z[(code, threads)].append(zz)
+            print(f"  rep {rep + 1} {code:8s} {threads} thread(s): {n * steps / s / 1e6:7.2f} M "
+                  f"particle-steps/s, z = {zz:.3f}", flush=True)
+    rows = []
+    for c in configs:
+        t = report.Timing(n=n, steps=steps, seconds=tuple(seconds[c]))
+        rows.append((name, n, c[0], c[1], statistics.mean(z[c]), t))
+    return rows, static
+
+
+def table(rows) -> str:
+    head = ("| code (style) | scene | N | threads | z | best | median | slowest | ms/step min | "
+            "ms/step median | steps × runs |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    out = [head]
+    for name, n, code, threads, z, t in rows:
+        label = "graindem" if code == "graindem" else f"LAMMPS {LAMMPS_STYLE[name]}"
+        unit = "threads" if code == "graindem" else "MPI ranks"
+        lo, med = t.ms_per_step()
+        out.append(f"| {label} | {name} | {n} | {threads} ({unit}) | {z:.3f} | "
+                   f"{report.mega(t.best)} | {report.mega(t.median)} | "
+                   f"{report.mega(t.slowest)} | {lo:.3f} | {med:.3f} | "
+                   f"{t.steps} x {len(t.seconds)} |")
+    return "\n".join(out)
+
+
+def ratios(rows) -> str:
+    by = {(r[0], r[1], r[2], r[3]): r[5] for r in rows}
+    out = ["| scene | N | threads | graindem / LAMMPS (median) | graindem / LAMMPS (best) |",
+           "|---|---|---|---|---|"]
+    scenes = sorted({(r[0], r[1]) for r in rows}, key=lambda s: (s[1], s[0]))
+    for name, n in scenes:
+        for th in (1, 2):
+            g_, lmp = by[(name, n, "graindem", th)], by[(name, n, "LAMMPS", th)]
+            out.append(f"| {name} | {n} | {th} | {g_.median / lmp.median:.2f} | "
+                       f"{g_.best / lmp.best:.2f} |")
+    out += ["", "| scene | N | graindem 1→2 threads (median) | LAMMPS 1→2 ranks (median) |",
+            "|---|---|---|---|"]
+    for name, n in scenes:
+        g1, g2 = by[(name, n, "graindem", 1)], by[(name, n, "graindem", 2)]
+        l1, l2 = by[(name, n, "LAMMPS", 1)], by[(name, n, "LAMMPS", 2)]
+        out.append(f"| {name} | {n} | {g2.median / g1.median:.2f} | "
+                   f"{l2.median / l1.median:.2f} |")
+    return "\n".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=5000, help="steps per run, N = 4096")
+    ap.add_argument("--large-steps", type=int, default=1000, help="steps per run, N = 32768")
+    ap.add_argument("--scenes", nargs="*", default=["S-Hertz:4096", "S-linear:4096",
+                                                     "S-Hertz:32768"])
+    ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
+    args = ap.parse_args()
+    if lammps_deck.lammps_executable() is None:
+        sys.exit("LAMMPS (lmp) is not installed")
+    machine = report.machine()
+    print(machine, flush=True)
+    rows, statics = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for item in args.scenes:
+            name, n = item.split(":")
+            n = int(n)
+            steps = args.steps if n <= 4096 else args.large_steps
+            r, s = run_scene(name, n, steps, args.reps, Path(tmp))
+            rows += r
+            statics.append(f"- {name}, N = {n}: {s}")
+    body = "\n".join([
+        "## graindem and LAMMPS side by side (`benchmarks/peers.py`)",
+        "",
+        f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles; graindem "
+        "release build. Particle-steps per second = N × steps / loop time, best / median / "
+        f"slowest of {args.reps} round-robin runs (graindem 1 thread, 2 threads, LAMMPS 1 rank, "
+        "2 ranks, repeated). The machine is shared with other work: only the ratios of one run "
+        "are meaningful.",
+        "",
+        "Same static configuration in both codes before timing (contact pressure from the pair "
+        "virial, contacts = touching pairs):",
+        "",
+        *statics,
+        "",
+        table(rows),
+        "",
+        ratios(rows),
+    ])
+    print(body)
+    if not args.no_write:
+        report.write_section("peers", body)
+
+
+if __name__ == "__main__":
+    main()

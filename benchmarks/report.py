@@ -1,0 +1,88 @@
+"""Shared pieces of the benchmark scripts: the machine, timing statistics, and writing a script's
+section of ``BENCHMARKS.md`` (between ``<!-- name:begin -->`` and ``<!-- name:end -->``)."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import re
+import shlex
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCHMARKS_MD = ROOT / "BENCHMARKS.md"
+
+
+def machine() -> str:
+    """CPU model, core count and load, from lscpu and /proc/loadavg."""
+    model, cores = platform.processor() or "?", os.cpu_count()
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        m = re.search(r"^Model name:\s*(.+)$", out, re.M)
+        model = m.group(1).strip() if m else model
+        c = re.search(r"^CPU\(s\):\s*(\d+)$", out, re.M)
+        cores = int(c.group(1)) if c else cores
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    try:
+        load = Path("/proc/loadavg").read_text().split()[:3]
+    except OSError:
+        load = ["?"]
+    return f"{model}, {cores} cores; load average at start {' '.join(load)}"
+
+
+def command() -> str:
+    return "python " + " ".join(shlex.quote(a) for a in [os.path.relpath(sys.argv[0], ROOT),
+                                                          *sys.argv[1:]])
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Repeated timings of ``steps`` steps of ``n`` particles."""
+
+    n: int
+    steps: int
+    seconds: tuple[float, ...]
+
+    def rates(self) -> list[float]:
+        return sorted(self.n * self.steps / s for s in self.seconds)
+
+    @property
+    def best(self) -> float:
+        return self.rates()[-1]
+
+    @property
+    def median(self) -> float:
+        r = self.rates()
+        k = len(r)
+        return r[k // 2] if k % 2 else 0.5 * (r[k // 2 - 1] + r[k // 2])
+
+    @property
+    def slowest(self) -> float:
+        return self.rates()[0]
+
+    def ms_per_step(self) -> tuple[float, float]:
+        """(minimum, median) milliseconds per step."""
+        return 1e3 * self.n / self.best, 1e3 * self.n / self.median
+
+
+def mega(x: float) -> str:
+    return f"{x / 1e6:.2f} M"
+
+
+def write_section(name: str, body: str) -> None:
+    """Replaces (or appends) the section ``name`` of BENCHMARKS.md."""
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
+    block = f"{begin}\n{body.rstrip()}\n\n_Written {stamp} by `{command()}`._\n{end}"
+    text = BENCHMARKS_MD.read_text() if BENCHMARKS_MD.exists() else "# Benchmarks\n"
+    if begin in text and end in text:
+        a, b = text.index(begin), text.index(end) + len(end)
+        text = text[:a] + block + text[b:]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    BENCHMARKS_MD.write_text(text)
