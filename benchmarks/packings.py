@@ -7,8 +7,8 @@
   dt = 5e-9 s; static at p ≈ 2.06e8 Pa.
 
 Preparation (frictionless, background damping γ_b on every particle): random centres at φ = 0.2
-are pushed apart by a soft linear law, compressed at a constant strain rate to φ = 0.62 (below
-jamming), then the scene's own law takes over: a servo sets the isotropic strain rate in
+are pushed apart by a soft linear law while the box is compressed to φ = 0.665, then the scene's
+own law takes over: a servo sets the isotropic strain rate in
 proportion to the pressure error until the pressure is within 1 % of the target, then the packing
 relaxes at fixed volume until the kinetic energy is below 1e-8 of the elastic energy; this repeats
 until the relaxed pressure is within 10 % of the target. The packings are cached as npz in ``benchmarks/cache/``.
@@ -118,7 +118,7 @@ def simulation(p: Packing, spec: SceneSpec, *, threads: int = 0, friction: bool 
 
 
 def _relax(sim: g.Simulation, *, ratio: float = 1e-8, floor: float = 0.0, chunk: int = 1000,
-           max_steps: int = 200_000) -> int:
+           max_steps: int = 100_000) -> int:
     """Runs until the kinetic energy is below ``ratio`` × max(elastic energy, ``floor``)."""
     done = 0
     while done < max_steps:
@@ -137,50 +137,31 @@ def _set_phi(sim: g.Simulation, phi: float) -> None:
     sim.deform_box_to(h * scale)
 
 
-def _random_sequential(r: np.ndarray, edge: float, rng) -> np.ndarray:
-    """Centres placed one by one at random where they overlap nothing placed before, largest
-    spheres first (so that the last ones still find room); ``r`` must be sorted descending."""
-    x = np.empty((len(r), 3))
-    for i in range(len(r)):
-        while True:
-            c = rng.uniform(0.0, edge, 3)
-            d = x[:i] - c
-            d -= edge * np.round(d / edge)
-            if np.all(np.einsum("ij,ij->i", d, d) > (r[:i] + r[i]) ** 2):
-                break
-        x[i] = c
-    return x
-
-
-def _gas(n: int, seed: int, phi_end: float) -> Packing:
-    """A random gas at φ = 0.3 (no overlaps) compressed at a constant strain rate with a soft
-    linear law to ``phi_end``, then 5000 steps at that volume."""
+def _compressed_gas(n: int, seed: int, phi_end: float, log) -> Packing:
+    """Random centres at φ = 0.2 with a soft linear law (k = 1e6 N/m) and background damping:
+    1000 steps push the overlapping spheres apart, then 30 affine compressions of 100 steps each
+    bring the box to ``phi_end``, and 2000 steps relax it."""
     rng = np.random.default_rng(seed)
-    r = np.sort(rng.uniform(R_MIN, R_MAX, n))[::-1].copy()
+    r = rng.uniform(R_MIN, R_MAX, n)
     solid = float(np.sum(4.0 / 3.0 * np.pi * r**3))
-    edge = (solid / 0.3) ** (1.0 / 3.0)
-    x = _random_sequential(r, edge, rng)
-    order = rng.permutation(n)
-    r, x = r[order], x[order]
+    edge = (solid / 0.2) ** (1.0 / 3.0)
     soft = g.Material(name="soft", density=DENSITY, stiffness=1e6)
-    dt = 2e-7
-    sim = g.Simulation(radius=r, position=x, materials=[soft],
-                       law="linear", dt=dt, box=[edge] * 3, background_damping=1e-2,
-                       skin=SKIN, attraction="clamped")
-    steps = 20_000
-    rate = math.log(phi_end / 0.3) / (3.0 * steps * dt)
-    sim.velocity_gradient = -rate * np.eye(3)
-    sim.run(steps)
-    sim.velocity_gradient = np.zeros((3, 3))
-    _set_phi(sim, phi_end)
-    sim.run(5000)
+    sim = g.Simulation(radius=r, position=rng.uniform(0.0, edge, (n, 3)), materials=[soft],
+                       law="linear", dt=2e-7, box=[edge] * 3, background_damping=2e-2,
+                       skin=SKIN, attraction="clamped", max_overlap_fraction=10.0)
+    sim.run(1000)
+    for k in range(1, 31):
+        _set_phi(sim, 0.2 + (phi_end - 0.2) * k / 30)
+        sim.run(100)
+    sim.run(2000)
+    log(f"  compressed gas: φ = {sim.volume_fraction():.4f}, soft-law p = {sim.pressure():.3g} Pa")
     return Packing(sim.radius, sim.position, sim.box)
 
 
 def _prepare(n: int, spec: SceneSpec, seed: int, start: Packing | None, log) -> Packing:
     """Servo on the pressure, then relaxation at fixed volume (see the module doc)."""
     if start is None:
-        start = _gas(n, seed, 0.62)
+        start = _compressed_gas(n, seed, 0.665, log)
     mat = spec.frictionless()
     m_mean = float(np.mean(DENSITY * 4.0 / 3.0 * np.pi * start.radius**3))
     t_c = _contact_time(spec)
@@ -193,13 +174,15 @@ def _prepare(n: int, spec: SceneSpec, seed: int, start: Packing | None, log) -> 
     rate_max = 0.02 / (100.0 * t_c)
     chunk = max(int(t_c / spec.dt), 50)
     for attempt in range(20):
-        for _ in range(4000):
+        for k in range(2000):
             p = max(sim.pressure(), 0.0)
             err = max(-1.0, min(1.0, (target - p) / target))
-            sim.velocity_gradient = -(rate_max * err / 3.0) * np.eye(3)
-            sim.run(chunk)
+            if k % 100 == 0:
+                log(f"    servo: φ = {sim.volume_fraction():.5f}  p = {p:.4g} Pa")
             if abs(err) < 0.01:
                 break
+            sim.velocity_gradient = -(rate_max * err / 3.0) * np.eye(3)
+            sim.run(chunk)
         sim.velocity_gradient = np.zeros((3, 3))
         steps = _relax(sim, floor=floor)
         p = sim.pressure()

@@ -153,7 +153,8 @@ pub struct PassSummary {
 }
 
 impl PassSummary {
-    fn merge(self, o: PassSummary) -> PassSummary {
+    /// Both summaries together.
+    pub fn merge(self, o: PassSummary) -> PassSummary {
         PassSummary {
             worst: self.worst.max(o.worst),
             finite: self.finite && o.finite,
@@ -161,7 +162,8 @@ impl PassSummary {
     }
 }
 
-const CLEAN: PassSummary = PassSummary {
+/// Nothing found yet.
+pub const CLEAN: PassSummary = PassSummary {
     worst: 0.0,
     finite: true,
 };
@@ -178,8 +180,9 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
 }
 
 /// First sweep: every particle's own pairs into `force` (and `torque` with friction) and the
-/// mirror slots; advances the springs. Returns the largest relative overlap and, when
-/// `record`, the touching pairs sorted by (i, j).
+/// mirror slots; advances the springs. Returns the largest relative overlap, whether every
+/// particle's sum of its own pairs is finite (which holds exactly when every pair's force is),
+/// and, when `record`, the touching pairs sorted by (i, j).
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
@@ -189,7 +192,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     torque: &mut [Vec3],
     mirrors: &mut Mirrors,
     record: bool,
-) -> (f64, Vec<ContactRecord>) {
+) -> (PassSummary, Vec<ContactRecord>) {
     let n = force.len();
     let chunks = n.div_ceil(CHUNK);
     let bounds = |c: usize| (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -210,7 +213,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         let (lo, _) = bounds(c);
         let mut rec = Vec::new();
-        let mut worst: f64 = 0.0;
+        let mut summary = CLEAN;
         let mut at = 0;
         for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
             let k = lo + m;
@@ -231,31 +234,32 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 (slot_force, slot_torque),
                 record.then_some(&mut rec),
             );
-            worst = worst.max(w);
+            summary = summary.merge(w);
         }
-        (worst, rec)
+        (summary, rec)
     };
-    let (worst, mut records) = force
+    let (summary, mut records) = force
         .par_chunks_mut(CHUNK)
         .zip(torque.par_chunks_mut(CHUNK))
         .zip(spring_pieces.into_par_iter())
         .enumerate()
         .map(run)
         .reduce(
-            || (0.0, Vec::new()),
-            |(wa, mut ra), (wb, rb)| {
+            || (CLEAN, Vec::new()),
+            |(sa, mut ra), (sb, rb)| {
                 ra.extend(rb);
-                (wa.max(wb), ra)
+                (sa.merge(sb), ra)
             },
         );
     if record {
         records.par_sort_unstable_by_key(|r| (r.i, r.j));
     }
-    (worst, records)
+    (summary, records)
 }
 
-/// Evaluates the own pairs of internal particle `k` into `f`, `t` and the partners' mirror
-/// slots; returns the largest overlap relative to the radius of either partner.
+/// Evaluates the own pairs of internal particle `a` into `f`, `t` and the partners' mirror
+/// slots; returns the largest overlap relative to the radius of either partner and whether the
+/// sums are finite.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
@@ -267,12 +271,13 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     t: &mut Vec3,
     (slot_force, slot_torque): (SlotWriter, SlotWriter),
     mut record: Option<&mut Vec<ContactRecord>>,
-) -> f64 {
+) -> PassSummary {
     let mut fs = Vec3::zeros();
     let mut ts = Vec3::zeros();
     let mut worst: f64 = 0.0;
     let xa = inp.position[a];
     let ra = inp.radius[a];
+    let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
     for (m, e) in list.of(a).iter().enumerate() {
         let b = e.j as usize;
         let slot = e.slot as usize;
@@ -289,7 +294,10 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             slot_force.write(slot, Vec3::zeros());
             continue;
         };
-        let params = inp.table.get(inp.material[a], inp.material[b]);
+        let params = match single {
+            Some(p) => p,
+            None => inp.table.get(inp.material[a], inp.material[b]),
+        };
         let affine = match &inp.velocity_gradient {
             Some(l) => l * branch,
             None => Vec3::zeros(),
@@ -328,7 +336,8 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             slot_torque.write(slot, torque_b);
         }
         slot_force.write(slot, -force);
-        worst = worst.max(g.overlap / ra).max(g.overlap / rb);
+        // overlap / min(r_a, r_b) is exactly the larger of overlap/r_a and overlap/r_b.
+        worst = worst.max(g.overlap / ra.min(rb));
         fs += force;
         ts += torque_a;
         if let Some(rec) = record.as_deref_mut() {
@@ -348,14 +357,17 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         }
     }
     *f = fs;
+    let mut finite = fs.iter().all(|v| v.is_finite());
     if T::ACTIVE {
         *t = ts;
+        finite &= ts.iter().all(|v| v.is_finite());
     }
-    worst
+    PassSummary { worst, finite }
 }
 
-/// Second sweep: adds every particle's mirror slots to its force (and torque `with_torque`),
-/// checks that the contact sums are finite, then adds `body` forces if given.
+/// Adds every particle's mirror slots to its force (and torque `with_torque`), then `body`
+/// forces if given. The integrator's sweep does the same on the fly (`integrate::Completion`);
+/// this is for evaluations that are not followed by one.
 pub fn complete(
     list: &NeighborList,
     mirrors: &Mirrors,
@@ -363,8 +375,8 @@ pub fn complete(
     torque: &mut [Vec3],
     with_torque: bool,
     body: Option<&BodyForces<'_>>,
-) -> PassSummary {
-    let one = |k: usize, f: &mut Vec3, t: &mut Vec3| -> bool {
+) {
+    let one = |k: usize, f: &mut Vec3, t: &mut Vec3| {
         let (s, e) = (
             list.mirror_offsets[k] as usize,
             list.mirror_offsets[k + 1] as usize,
@@ -374,32 +386,25 @@ pub fn complete(
             fs += m;
         }
         *f = fs;
-        let mut ok = fs.iter().all(|v| v.is_finite());
         if with_torque {
             let mut ts = *t;
             for m in &mirrors.torque[s..e] {
                 ts += m;
             }
             *t = ts;
-            ok &= ts.iter().all(|v| v.is_finite());
         }
         if let Some(b) = body {
             b.apply(k, f, t);
         }
-        ok
     };
-    let finite = force
+    force
         .par_chunks_mut(CHUNK)
         .zip(torque.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(c, (f, t))| {
+        .for_each(|(c, (f, t))| {
             let lo = c * CHUNK;
-            let mut ok = true;
             for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
-                ok &= one(lo + m, fk, tk);
+                one(lo + m, fk, tk);
             }
-            ok
-        })
-        .reduce(|| true, |a, b| a && b);
-    CLEAN.merge(PassSummary { worst: 0.0, finite })
+        });
 }

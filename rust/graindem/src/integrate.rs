@@ -15,8 +15,8 @@
 use rayon::prelude::*;
 
 use crate::error::{invalid, Result};
+use crate::forces::Mirrors;
 use crate::math::{Mat3, Vec3};
-use crate::workspace::Workspace;
 
 /// The integration scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -67,17 +67,36 @@ fn pieces<T>(v: Option<&mut [T]>, chunk: usize, count: usize) -> Vec<Option<&mut
     }
 }
 
+/// The contact forces are left incomplete by the pair sweep (`forces::pair_pass`): each
+/// particle still has to add its mirror slots, then the body forces. A [`Sweep`] does this first,
+/// particle by particle, when given a `Completion`.
+#[derive(Clone, Copy)]
+pub(crate) struct Completion<'a> {
+    /// `NeighborList::mirror_offsets`.
+    pub mirror_offsets: &'a [u32],
+    pub mirrors: &'a Mirrors,
+    pub with_torque: bool,
+    /// Gravity g and background damping γ_b, γ_r (f += m g − γ_b v, T −= γ_r ω, with the dashpot
+    /// velocities), or `None`.
+    pub body: Option<(Vec3, f64, f64)>,
+    pub mass: &'a [f64],
+    /// Whether the dashpot velocities are the predicted ones (`damping_velocity`).
+    pub predicted: bool,
+}
+
 /// One fused sweep of the integrator over the particles (internal order), in this order per
 /// particle:
+/// 0. `completion`: the mirror slots and body forces are added to F, T;
 /// 1. `pending_kick` h₀: v += h₀ F/m, ω += h₀ T/I (the closing half kick of the previous
 ///    velocity Verlet step, deferred so that it shares this sweep);
 /// 2. `kick` h: v += h F/m, ω += h T/I;
 /// 3. drift: x ← M x + Δt v with M the box's affine map (x += Δt v at rest), and the neighbour
 ///    reference r ← M r;
 /// 4. `predict` h_p: the dashpot velocities v + h_p F/m, ω + h_p T/I of the predicting scheme.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Sweep {
+#[derive(Clone, Copy)]
+pub(crate) struct Sweep<'a> {
     pub dt: f64,
+    pub completion: Option<Completion<'a>>,
     pub pending_kick: Option<f64>,
     pub kick: f64,
     pub drift: bool,
@@ -86,48 +105,86 @@ pub(crate) struct Sweep {
     pub predict: Option<f64>,
 }
 
-impl Sweep {
-    /// Runs the sweep on `ws`, mapping `reference` (empty when there is no neighbour list);
-    /// returns the largest squared displacement |x − r|² for the neighbour-list test.
-    pub fn run(&self, ws: &mut Workspace, reference: &mut [Vec3]) -> f64 {
+impl Sweep<'_> {
+    /// Runs the sweep on the particle arrays of `ws` (whose springs and mirrors it leaves
+    /// alone), mapping `reference` (empty when there is no neighbour list); returns the largest
+    /// squared displacement |x − r|² for the neighbour-list test.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &self,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        angular_velocity: &mut [Vec3],
+        force: &mut [Vec3],
+        torque: &mut [Vec3],
+        damping: (&mut [Vec3], &mut [Vec3]),
+        inv_mass: &[f64],
+        inv_inertia: &[f64],
+        reference: &mut [Vec3],
+    ) -> f64 {
         const CHUNK: usize = 256;
-        let n = ws.len();
+        let n = position.len();
         let count = n.div_ceil(CHUNK);
-        let (f, t, im, ii) = (&ws.force, &ws.torque, &ws.inv_mass, &ws.inv_inertia);
+        let (im, ii) = (inv_mass, inv_inertia);
         let refs = pieces((reference.len() == n).then_some(reference), CHUNK, count);
-        let predicting = self.predict.is_some() && ws.damping_velocity.len() == n;
-        let dv = pieces(
-            predicting.then_some(&mut ws.damping_velocity[..]),
-            CHUNK,
-            count,
-        );
-        let dw = pieces(
-            predicting.then_some(&mut ws.damping_angular_velocity[..]),
-            CHUNK,
-            count,
-        );
+        let with_damping = damping.0.len() == n;
+        let dv = pieces(with_damping.then_some(damping.0), CHUNK, count);
+        let dw = pieces(with_damping.then_some(damping.1), CHUNK, count);
         let s = *self;
-        ws.position
+        position
             .par_chunks_mut(CHUNK)
-            .zip(ws.velocity.par_chunks_mut(CHUNK))
-            .zip(ws.angular_velocity.par_chunks_mut(CHUNK))
+            .zip(velocity.par_chunks_mut(CHUNK))
+            .zip(angular_velocity.par_chunks_mut(CHUNK))
+            .zip(
+                force
+                    .par_chunks_mut(CHUNK)
+                    .zip(torque.par_chunks_mut(CHUNK)),
+            )
             .zip(refs.into_par_iter())
             .zip(dv.into_par_iter().zip(dw.into_par_iter()))
             .enumerate()
-            .map(|(c, ((((x, v), w), mut r), (mut dv, mut dw)))| {
+            .map(|(c, (((((x, v), w), (f, t)), mut r), (mut dv, mut dw)))| {
                 let lo = c * CHUNK;
                 let mut worst: f64 = 0.0;
                 for m in 0..x.len() {
                     let k = lo + m;
-                    if let Some(h0) = s.pending_kick {
-                        v[m] += f[k] * (h0 * im[k]);
+                    if let Some(c) = &s.completion {
+                        let (a, b) = (
+                            c.mirror_offsets[k] as usize,
+                            c.mirror_offsets[k + 1] as usize,
+                        );
+                        let mut fs = f[m];
+                        for add in &c.mirrors.force[a..b] {
+                            fs += add;
+                        }
+                        f[m] = fs;
+                        if c.with_torque {
+                            let mut ts = t[m];
+                            for add in &c.mirrors.torque[a..b] {
+                                ts += add;
+                            }
+                            t[m] = ts;
+                        }
+                        if let Some((g, gamma, gamma_r)) = c.body {
+                            let (vd, wd) = match (c.predicted, dv.as_deref(), dw.as_deref()) {
+                                (true, Some(dv), Some(dw)) => (dv[m], dw[m]),
+                                _ => (v[m], w[m]),
+                            };
+                            f[m] += g * c.mass[k] - vd * gamma;
+                            if gamma_r > 0.0 {
+                                t[m] -= wd * gamma_r;
+                            }
+                        }
                     }
-                    v[m] += f[k] * (s.kick * im[k]);
+                    if let Some(h0) = s.pending_kick {
+                        v[m] += f[m] * (h0 * im[k]);
+                    }
+                    v[m] += f[m] * (s.kick * im[k]);
                     if s.rotation {
                         if let Some(h0) = s.pending_kick {
-                            w[m] += t[k] * (h0 * ii[k]);
+                            w[m] += t[m] * (h0 * ii[k]);
                         }
-                        w[m] += t[k] * (s.kick * ii[k]);
+                        w[m] += t[m] * (s.kick * ii[k]);
                     }
                     if s.drift {
                         x[m] = match &s.map {
@@ -144,9 +201,9 @@ impl Sweep {
                     if let (Some(hp), Some(dv), Some(dw)) =
                         (s.predict, dv.as_deref_mut(), dw.as_deref_mut())
                     {
-                        dv[m] = v[m] + f[k] * (hp * im[k]);
+                        dv[m] = v[m] + f[m] * (hp * im[k]);
                         if s.rotation {
-                            dw[m] = w[m] + t[k] * (hp * ii[k]);
+                            dw[m] = w[m] + t[m] * (hp * ii[k]);
                         }
                     }
                 }

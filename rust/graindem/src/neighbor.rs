@@ -443,9 +443,10 @@ impl NeighborList {
         self.reference = reference;
     }
 
-    /// Mutable access to the reference positions, for the fused drift pass.
-    pub fn reference_mut(&mut self) -> &mut [Vec3] {
-        &mut self.reference
+    /// The mirror offsets with mutable access to the reference positions, for the fused drift
+    /// sweep.
+    pub fn split_reference(&mut self) -> (&[u32], &mut [Vec3]) {
+        (&self.mirror_offsets, &mut self.reference)
     }
 
     /// True when the list may have missed a pair, given the largest squared displacement since

@@ -27,9 +27,9 @@ use crate::contact::{
 };
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
 use crate::forces::{
-    complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary,
+    complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary, CLEAN,
 };
-use crate::integrate::{Integrator, Sweep};
+use crate::integrate::{Completion, Integrator, Sweep};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{carry_over, image_offsets, spatial_order, NeighborList, ZERO_IMAGE};
 use crate::particles::{Particles, ParticlesInit};
@@ -124,6 +124,9 @@ pub struct Simulation {
     /// The touching pairs of the last recorded force evaluation, sorted by (i, j).
     pub(crate) contacts: Vec<ContactRecord>,
     pub(crate) forces_valid: bool,
+    /// The last force evaluation still has to add the mirror slots and the body forces (done by
+    /// the next integrator sweep; never true outside a run).
+    pub(crate) incomplete: bool,
     pub(crate) pool: Arc<rayon::ThreadPool>,
 }
 
@@ -167,6 +170,7 @@ impl Simulation {
             neighbors: None,
             contacts: Vec::new(),
             forces_valid: false,
+            incomplete: false,
             pool: Arc::new(pool),
         };
         sim.rebuild_neighbors()?;
@@ -391,31 +395,14 @@ impl Simulation {
     // ---- forces ------------------------------------------------------------------------------
 
     /// Evaluates all forces at the current state (in the caller's thread pool). `record` keeps
-    /// the touching pairs for measurements.
-    fn compute_forces(&mut self, record: bool) -> Result<()> {
+    /// the touching pairs for measurements. With `defer` (and no bonds) the mirror slots and
+    /// body forces are left for the next integrator sweep to add (`incomplete`).
+    fn compute_forces(&mut self, record: bool, defer: bool) -> Result<()> {
         let predicted = self.predicted();
-        let rotation = self.rotation();
-        let mut summary = PassSummary {
-            worst: 0.0,
-            finite: true,
-        };
+        let defer = defer && self.bonds.is_empty();
+        let mut summary = CLEAN;
         let w = &mut self.work;
-        let (dv, dw) = if predicted {
-            (&w.damping_velocity, &w.damping_angular_velocity)
-        } else {
-            (&w.velocity, &w.angular_velocity)
-        };
-        let body = BodyForces {
-            gravity: self.params.gravity,
-            damping: self.params.background_damping,
-            rotational_damping: self.params.rotational_damping,
-            mass: &w.mass,
-            velocity: dv,
-            angular_velocity: dw,
-        };
-        let body_active = body.active();
-        let fuse_body = body_active && self.bonds.is_empty();
-        let contacts_done = match (self.model, self.neighbors.as_ref()) {
+        let contacts = match (self.model, self.neighbors.as_ref()) {
             (Some(model), Some(list)) => {
                 let images = image_offsets(self.boundary.periodic());
                 let gradient = self
@@ -427,7 +414,10 @@ impl Simulation {
                     position: &w.position,
                     velocity: &w.velocity,
                     angular_velocity: &w.angular_velocity,
-                    damping: predicted.then_some((dv.as_slice(), dw.as_slice())),
+                    damping: predicted.then_some((
+                        w.damping_velocity.as_slice(),
+                        w.damping_angular_velocity.as_slice(),
+                    )),
                     radius: &w.radius,
                     material: &w.material,
                     ids: &w.ids,
@@ -444,7 +434,7 @@ impl Simulation {
                     mirrors: &mut w.mirrors,
                     record,
                 };
-                let (worst, records) = match (model.normal, predicted) {
+                let (s, records) = match (model.normal, predicted) {
                     (NormalModel::Linear, false) => {
                         dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
                     }
@@ -458,18 +448,10 @@ impl Simulation {
                         dispatch_t::<HertzKuwabaraKono, true>(model, &inp, list, out)
                     }
                 };
+                summary = s;
                 if record {
                     self.contacts = records;
                 }
-                summary = complete(
-                    list,
-                    &w.mirrors,
-                    &mut w.force,
-                    &mut w.torque,
-                    rotation,
-                    fuse_body.then_some(&body),
-                );
-                summary.worst = worst;
                 true
             }
             _ => {
@@ -480,32 +462,83 @@ impl Simulation {
                 false
             }
         };
-        if !self.bonds.is_empty() {
-            self.add_bonds();
+        let unstable = !summary.finite || summary.worst > self.params.max_overlap_fraction;
+        if contacts && defer && !unstable {
+            self.incomplete = true;
+        } else {
+            if contacts {
+                self.complete_forces(self.bonds.is_empty());
+            }
+            if !self.bonds.is_empty() {
+                self.add_bonds();
+            }
+            if !(contacts && self.bonds.is_empty()) {
+                self.add_body_forces();
+            }
         }
-        if body_active && !(fuse_body && contacts_done) {
-            let w = &mut self.work;
-            let (v, om) = if predicted {
-                (&w.damping_velocity, &w.damping_angular_velocity)
-            } else {
-                (&w.velocity, &w.angular_velocity)
-            };
-            let body = BodyForces {
-                gravity: self.params.gravity,
-                damping: self.params.background_damping,
-                rotational_damping: self.params.rotational_damping,
-                mass: &w.mass,
-                velocity: v,
-                angular_velocity: om,
-            };
-            body.add(&mut w.force, &mut w.torque);
-        }
-        if !summary.finite || summary.worst > self.params.max_overlap_fraction {
+        if unstable {
             self.forces_valid = false;
             return Err(self.instability(summary.worst, summary.finite));
         }
         self.forces_valid = true;
         Ok(())
+    }
+
+    /// The body forces of the current state (gravity, background damping), with the dashpot
+    /// velocities of the integrator.
+    fn body_forces(&self) -> BodyForces<'_> {
+        let w = &self.work;
+        let (v, om) = if self.predicted() {
+            (&w.damping_velocity, &w.damping_angular_velocity)
+        } else {
+            (&w.velocity, &w.angular_velocity)
+        };
+        BodyForces {
+            gravity: self.params.gravity,
+            damping: self.params.background_damping,
+            rotational_damping: self.params.rotational_damping,
+            mass: &w.mass,
+            velocity: v,
+            angular_velocity: om,
+        }
+    }
+
+    /// Adds the mirror slots (and, `with_body`, the body forces) to the own-pair sums.
+    fn complete_forces(&mut self, with_body: bool) {
+        let Some(list) = self.neighbors.as_ref() else {
+            return;
+        };
+        let rotation = self.rotation();
+        let mut force = std::mem::take(&mut self.work.force);
+        let mut torque = std::mem::take(&mut self.work.torque);
+        {
+            let body = self.body_forces();
+            let body = (with_body && body.active()).then_some(&body);
+            complete(
+                list,
+                &self.work.mirrors,
+                &mut force,
+                &mut torque,
+                rotation,
+                body,
+            );
+        }
+        self.work.force = force;
+        self.work.torque = torque;
+        self.incomplete = false;
+    }
+
+    fn add_body_forces(&mut self) {
+        let mut force = std::mem::take(&mut self.work.force);
+        let mut torque = std::mem::take(&mut self.work.torque);
+        {
+            let body = self.body_forces();
+            if body.active() {
+                body.add(&mut force, &mut torque);
+            }
+        }
+        self.work.force = force;
+        self.work.torque = torque;
     }
 
     fn add_bonds(&mut self) {
@@ -611,28 +644,72 @@ impl Simulation {
 
     // ---- stepping ----------------------------------------------------------------------------
 
-    /// The fused kick/drift sweep; rebuilds the neighbour list when it may have missed a pair.
-    fn sweep(&mut self, pending_kick: Option<f64>, kick: f64, predict: Option<f64>) -> Result<()> {
+    /// The fused completion/kick/drift sweep (`integrate::Sweep`); rebuilds the neighbour list
+    /// when it may have missed a pair.
+    fn sweep(
+        &mut self,
+        pending_kick: Option<f64>,
+        kick: f64,
+        drift: bool,
+        predict: Option<f64>,
+    ) -> Result<()> {
         let dt = self.params.dt;
         let map = match &self.boundary {
-            Boundary::Periodic(b) if b.is_deforming() => Some(b.step_map(dt)),
+            Boundary::Periodic(b) if b.is_deforming() && drift => Some(b.step_map(dt)),
             _ => None,
+        };
+        let body = {
+            let b = self.body_forces();
+            b.active()
+                .then_some((b.gravity, b.damping, b.rotational_damping))
+        };
+        let predicted = self.predicted();
+        let rotation = self.rotation();
+        let completing = self.incomplete;
+        let w = &mut self.work;
+        let mut none: Vec<Vec3> = Vec::new();
+        let (list, reference) = match &mut self.neighbors {
+            Some(list) => {
+                let (list, reference) = list.split_reference();
+                (Some(list), if drift { reference } else { &mut none[..] })
+            }
+            None => (None, &mut none[..]),
         };
         let sweep = Sweep {
             dt,
+            completion: match (completing, list) {
+                (true, Some(mirror_offsets)) => Some(Completion {
+                    mirror_offsets,
+                    mirrors: &w.mirrors,
+                    with_torque: rotation,
+                    body,
+                    mass: &w.mass,
+                    predicted,
+                }),
+                _ => None,
+            },
             pending_kick,
             kick,
-            drift: true,
+            drift,
             map,
-            rotation: self.rotation(),
+            rotation,
             predict,
         };
-        let mut none: Vec<Vec3> = Vec::new();
-        let reference = match &mut self.neighbors {
-            Some(list) => list.reference_mut(),
-            None => &mut none[..],
-        };
-        let max_d2 = sweep.run(&mut self.work, reference);
+        let max_d2 = sweep.run(
+            &mut w.position,
+            &mut w.velocity,
+            &mut w.angular_velocity,
+            &mut w.force,
+            &mut w.torque,
+            (&mut w.damping_velocity, &mut w.damping_angular_velocity),
+            &w.inv_mass,
+            &w.inv_inertia,
+            reference,
+        );
+        self.incomplete = false;
+        if !drift {
+            return Ok(());
+        }
         if let (Some(m), Boundary::Periodic(b)) = (&map, &mut self.boundary) {
             b.advance(m)?;
         }
@@ -642,20 +719,6 @@ impl Simulation {
             }
         }
         Ok(())
-    }
-
-    /// The deferred closing half kick of velocity Verlet.
-    fn close_kick(&mut self, h: f64) {
-        let sweep = Sweep {
-            dt: self.params.dt,
-            pending_kick: None,
-            kick: h,
-            drift: false,
-            map: None,
-            rotation: self.rotation(),
-            predict: None,
-        };
-        sweep.run(&mut self.work, &mut []);
     }
 
     /// Advances `n` steps in this simulation's thread pool. On [`Error::Unstable`] the state is
@@ -684,16 +747,16 @@ impl Simulation {
                                     .damping_angular_velocity
                                     .clone_from(&self.work.angular_velocity);
                             }
-                            self.compute_forces(false)?;
+                            self.compute_forces(false, true)?;
                         }
-                        self.sweep(pending.then_some(h), h, predicted.then_some(h))?;
+                        self.sweep(pending.then_some(h), h, true, predicted.then_some(h))?;
                         pending = false;
-                        self.compute_forces(last)?;
+                        self.compute_forces(last, true)?;
                         pending = true;
                     }
                     Integrator::SymplecticEuler => {
-                        self.compute_forces(false)?;
-                        self.sweep(None, dt, None)?;
+                        self.compute_forces(false, true)?;
+                        self.sweep(None, dt, true, None)?;
                         self.forces_valid = false;
                     }
                 }
@@ -703,7 +766,10 @@ impl Simulation {
             Ok(())
         })();
         if pending {
-            self.close_kick(h);
+            // The closing half kick (completing the forces first).
+            self.sweep(None, h, false, None)?;
+        } else if self.incomplete {
+            self.complete_forces(self.bonds.is_empty());
         }
         result
     }
@@ -722,7 +788,7 @@ impl Simulation {
                 .damping_angular_velocity
                 .clone_from(&self.work.angular_velocity);
         }
-        let result = pool.install(|| self.compute_forces(true));
+        let result = pool.install(|| self.compute_forces(true, false));
         self.sync_out();
         result
     }
@@ -890,7 +956,7 @@ fn dispatch_t<N: NormalLaw, const P: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
     o: Outputs<'_>,
-) -> (f64, Vec<ContactRecord>) {
+) -> (PassSummary, Vec<ContactRecord>) {
     let (s, f, t, m, r) = (o.springs, o.force, o.torque, o.mirrors, o.record);
     match model.tangential {
         TangentialModel::Frictionless => pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r),

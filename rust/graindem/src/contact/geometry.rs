@@ -33,7 +33,7 @@ impl ContactGeometry {
         }
         let dist = d2.sqrt();
         Some(ContactGeometry {
-            normal: branch / dist,
+            normal: branch * (1.0 / dist),
             overlap: sum - dist,
             d_eff: 4.0 * ri * rj / sum,
             branch,

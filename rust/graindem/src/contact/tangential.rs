@@ -48,7 +48,9 @@ impl TangentialLaw for LinearTangential {
     }
 }
 
-/// Mindlin k_t = `tangential_stiffness` · sqrt(R_eff δ), R_eff = d_eff/4.
+/// Mindlin k_t = `tangential_stiffness` · sqrt(R_eff δ), R_eff = d_eff/4, evaluated as
+/// kt · ½ sqrt(d_eff δ) (the same bits, since scaling by 1/4 and 1/2 is exact) so that it shares
+/// the square root of the Hertz law.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MindlinTangential;
 
@@ -56,7 +58,7 @@ impl TangentialLaw for MindlinTangential {
     const ACTIVE: bool = true;
     #[inline(always)]
     fn stiffness(p: &PairParams, overlap: f64, d_eff: f64) -> f64 {
-        p.tangential_stiffness * (0.25 * d_eff * overlap).sqrt()
+        p.tangential_stiffness * (0.5 * (d_eff * overlap).sqrt())
     }
 }
 
