@@ -104,7 +104,7 @@ pub struct Mirrors {
 impl Mirrors {
     /// Sizes the slots for `list` (torques only `with_torque`).
     pub fn resize(&mut self, list: &NeighborList, with_torque: bool) {
-        let n = list.entries.len();
+        let n = list.entries().len();
         self.force.clear();
         self.force.resize(n, Vec3::zeros());
         self.torque.clear();
@@ -137,8 +137,9 @@ impl SlotWriter {
 
     #[inline(always)]
     fn write(self, at: usize, value: Vec3) {
-        assert!(at < self.len);
-        // SAFETY: in bounds (checked above); exclusive by the invariant on the type.
+        debug_assert!(at < self.len);
+        // SAFETY: in bounds, since slots come from the neighbour list whose slot count is this
+        // length (checked at the top of `pair_pass`); exclusive by the invariant on the type.
         unsafe { self.ptr.add(at).write(value) }
     }
 }
@@ -168,6 +169,16 @@ pub const CLEAN: PassSummary = PassSummary {
     finite: true,
 };
 
+/// `v[i]` for an index the neighbour list keeps in range: partners are below n and images below
+/// 27 (invariants of `NeighborList`), and [`pair_pass`] checks once that every per-particle
+/// slice has length n and every per-pair slice one element per pair.
+#[inline(always)]
+fn at<T: Copy>(v: &[T], i: usize) -> T {
+    debug_assert!(i < v.len());
+    // SAFETY: `i < v.len()` by the invariants above.
+    unsafe { *v.get_unchecked(i) }
+}
+
 /// Splits `v` into consecutive pieces of the given lengths.
 fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
     let mut out = Vec::new();
@@ -194,6 +205,25 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     record: bool,
 ) -> (PassSummary, Vec<ContactRecord>) {
     let n = force.len();
+    let pairs = list.entries().len();
+    // The lengths the unchecked indexing of the kernel relies on (see `at`).
+    let per_particle = [
+        inp.position.len(),
+        inp.velocity.len(),
+        inp.angular_velocity.len(),
+        inp.radius.len(),
+        inp.material.len(),
+        inp.ids.len(),
+        torque.len(),
+    ];
+    assert!(per_particle.iter().all(|&len| len == n) && list.offsets().len() == n + 1);
+    if let Some((dv, dw)) = inp.damping {
+        assert!(dv.len() == n && dw.len() == n);
+    }
+    assert_eq!(mirrors.force.len(), pairs);
+    if T::ACTIVE {
+        assert!(springs.len() == pairs && mirrors.torque.len() == pairs);
+    }
     let chunks = n.div_ceil(CHUNK);
     let bounds = |c: usize| (c * CHUNK, ((c + 1) * CHUNK).min(n));
     let spring_pieces: Vec<&mut [Vec3]> = if T::ACTIVE {
@@ -201,7 +231,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             springs,
             (0..chunks).map(|c| {
                 let (lo, hi) = bounds(c);
-                (list.offsets[hi] - list.offsets[lo]) as usize
+                (list.offsets()[hi] - list.offsets()[lo]) as usize
             }),
         )
     } else {
@@ -277,15 +307,17 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let mut worst: f64 = 0.0;
     let xa = inp.position[a];
     let ra = inp.radius[a];
+    let va = inp.velocity[a];
+    let wa = inp.angular_velocity[a];
     let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
     for (m, e) in list.of(a).iter().enumerate() {
         let b = e.j as usize;
         let slot = e.slot as usize;
-        let mut branch = xa - inp.position[b];
+        let mut branch = xa - at(inp.position, b);
         if e.image() != ZERO_IMAGE {
-            branch += inp.images[e.image() as usize];
+            branch += at(&inp.images[..], e.image() as usize);
         }
-        let rb = inp.radius[b];
+        let rb = at(inp.radius, b);
         let Some(g) = ContactGeometry::new(branch, ra, rb) else {
             if T::ACTIVE {
                 springs[m] = Vec3::zeros();
@@ -296,15 +328,15 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         };
         let params = match single {
             Some(p) => p,
-            None => inp.table.get(inp.material[a], inp.material[b]),
+            None => inp.table.get(inp.material[a], at(inp.material, b)),
         };
         let affine = match &inp.velocity_gradient {
             Some(l) => l * branch,
             None => Vec3::zeros(),
         };
-        let v_ab = inp.velocity[a] - inp.velocity[b] + affine;
+        let v_ab = va - at(inp.velocity, b) + affine;
         let v_damp = match inp.damping {
-            Some((dv, _)) if PREDICTED => dv[a] - dv[b] + affine,
+            Some((dv, _)) if PREDICTED => dv[a] - at(dv, b) + affine,
             _ => v_ab,
         };
         let mut f_n = N::force(params, g.overlap, g.overlap_rate(&v_damp), g.d_eff);
@@ -317,11 +349,11 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             let n = g.normal;
             let tangential_part = |v: Vec3| v - n * v.dot(&n);
             let w = inp.angular_velocity;
-            let spin = w[a] * ra + w[b] * rb;
+            let spin = wa * ra + at(w, b) * rb;
             let v_slip = tangential_part(v_ab - spin.cross(&n));
             let v_td = match inp.damping {
                 Some((_, dw)) if PREDICTED => {
-                    let spin_d = dw[a] * ra + dw[b] * rb;
+                    let spin_d = dw[a] * ra + at(dw, b) * rb;
                     tangential_part(v_damp - spin_d.cross(&n))
                 }
                 _ => v_slip,
@@ -378,8 +410,8 @@ pub fn complete(
 ) {
     let one = |k: usize, f: &mut Vec3, t: &mut Vec3| {
         let (s, e) = (
-            list.mirror_offsets[k] as usize,
-            list.mirror_offsets[k + 1] as usize,
+            list.mirror_offsets()[k] as usize,
+            list.mirror_offsets()[k + 1] as usize,
         );
         let mut fs = *f;
         for m in &mirrors.force[s..e] {

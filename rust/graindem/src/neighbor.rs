@@ -245,15 +245,20 @@ pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, source: &[u32]) {
 }
 
 /// The pair lists in compressed rows over the internal order.
+///
+/// Invariants, established by [`NeighborList::build`] (the only writer) and relied upon by the
+/// force pass: with n particles, `offsets` and `mirror_offsets` have n + 1 non-decreasing
+/// entries from 0 to `entries.len()`; every entry's partner is below n, its image below 27, and
+/// its slot below `entries.len()`, each slot occurring exactly once.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     /// Particle k's pairs (those whose partner has a larger id) are
     /// `entries[offsets[k]..offsets[k+1]]`, sorted by partner id.
-    pub offsets: Vec<u32>,
-    pub entries: Vec<Entry>,
+    offsets: Vec<u32>,
+    entries: Vec<Entry>,
     /// Particle k's mirror slots (one per pair whose partner has a smaller id) are
     /// `mirror_offsets[k]..mirror_offsets[k+1]`, in the order of the partners' ids.
-    pub mirror_offsets: Vec<u32>,
+    mirror_offsets: Vec<u32>,
     skin: f64,
     range: f64,
     reference: Vec<Vec3>,
@@ -298,6 +303,21 @@ impl NeighborList {
     /// The interaction range 2 r_max + skin of the last build.
     pub fn range(&self) -> f64 {
         self.range
+    }
+
+    /// Row starts of the pair lists (n + 1 entries).
+    pub fn offsets(&self) -> &[u32] {
+        &self.offsets
+    }
+
+    /// All pairs, row by row.
+    pub fn entries(&self) -> &[Entry] {
+        &self.entries
+    }
+
+    /// Row starts of the mirror slots (n + 1 entries).
+    pub fn mirror_offsets(&self) -> &[u32] {
+        &self.mirror_offsets
     }
 
     /// Number of candidate pairs.

@@ -380,7 +380,7 @@ impl Simulation {
                         &self.work.ids,
                         &order.source,
                     ),
-                    None => vec![Vec3::zeros(); list.entries.len()],
+                    None => vec![Vec3::zeros(); list.entries().len()],
                 };
             }
             if let (Some(old), Some(list)) = (old, self.neighbors.as_mut()) {
@@ -902,7 +902,7 @@ impl Simulation {
                 list.find(i, j, &work.rank, &work.ids).ok_or_else(missing)
             };
             if model.has_friction() {
-                work.springs = vec![Vec3::zeros(); list.entries.len()];
+                work.springs = vec![Vec3::zeros(); list.entries().len()];
                 for (k, (i, j, xi)) in s.springs.iter().enumerate() {
                     let a = entry(format!("springs[{k}]"), *i, *j)?;
                     work.springs[a] = *xi;
@@ -915,7 +915,7 @@ impl Simulation {
                 contacts.push(ContactRecord {
                     i: *i,
                     j: *j,
-                    image: list.entries[a].image(),
+                    image: list.entries()[a].image(),
                     force: *pf,
                     spring: work.springs.get(a).copied().unwrap_or_else(Vec3::zeros),
                 });
