@@ -11,7 +11,8 @@ are pushed apart by a soft linear law while the box is compressed to φ = 0.665,
 own law takes over: a servo sets the isotropic strain rate in
 proportion to the pressure error until the pressure is within 1 % of the target, then the packing
 relaxes at fixed volume until the kinetic energy is below 1e-8 of the elastic energy; this repeats
-until the relaxed pressure is within 10 % of the target. The packings are cached as npz in ``benchmarks/cache/``.
+until the relaxed pressure is within 10 % of the target. The packings are cached as npz in
+``benchmarks/cache/``.
 """
 
 from __future__ import annotations
@@ -173,7 +174,7 @@ def _prepare(n: int, spec: SceneSpec, seed: int, start: Packing | None, log) -> 
     # Largest volumetric strain rate: 2 % of the volume per 100 contact times.
     rate_max = 0.02 / (100.0 * t_c)
     chunk = max(int(t_c / spec.dt), 50)
-    for attempt in range(20):
+    for _ in range(20):
         for k in range(2000):
             p = max(sim.pressure(), 0.0)
             err = max(-1.0, min(1.0, (target - p) / target))

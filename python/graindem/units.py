@@ -4,7 +4,10 @@ The engine has no units of its own. The thesis (chapter 4, Table 4.1) runs it in
 micrograms and microseconds, so that every number of a glass-bead packing is near one; that
 is :data:`THESIS`, the default. A quantity of dimension M^a L^b T^c in SI becomes, in engine units,
 ``value * SP`` with ``SP = (kg/m_u)^a (m/l_u)^b (s/t_u)^c`` (eq. 4.1): SP_m = 1e9, SP_x = 1e3,
-SP_t = 1e6, hence SP_k = 1e-3, SP_γ = 1e3, SP_ηH = 10^1.5, SP_ρ = 1, SP_v = 1e-3.
+SP_t = 1e6, hence SP_k = 1e-3, SP_γ = 1e3, SP_ρ = 1, SP_v = 1e-3.
+
+The Kuwabara–Kono viscosity is the one quantity whose unit differs from the thesis's table: see
+:data:`HERTZ_VISCOSITY` and :func:`hertz_viscosity_from_thesis`.
 
 >>> THESIS.to_engine(1e8, STIFFNESS)   # Table 5.1: k = 1e8 kg/s² ↔ 1e5
 100000.0
@@ -12,6 +15,7 @@ SP_t = 1e6, hence SP_k = 1e-3, SP_γ = 1e3, SP_ηH = 10^1.5, SP_ρ = 1, SP_v = 1
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 Dimension = tuple[float, float, float]
@@ -31,14 +35,31 @@ STIFFNESS: Dimension = (1, 0, -2)
 """Linear spring stiffness k [kg/s²]."""
 DAMPING: Dimension = (1, 0, -1)
 """Linear viscosity γ [kg/s]."""
-HERTZ_VISCOSITY: Dimension = (1, -0.5, -1)
-"""Kuwabara–Kono viscosity η_H [kg/(s·m^½)]."""
+HERTZ_VISCOSITY: Dimension = (1, -1, -1)
+"""Kuwabara–Kono viscosity η_H [kg/(m·s)] of γ_H = η_H sqrt(d_eff) in
+f = k_H δ^{3/2} + γ_H δ^{1/2} δ̇ (eq. 3.12): the dimension that makes the force a force in every
+unit system."""
+THESIS_HERTZ_VISCOSITY: Dimension = (1, -0.5, -1)
+"""The unit the thesis's tables print η_H in, kg/(√m·s) (Table 4.1, SP = 10^1.5). It treats
+sqrt(d_eff) as a pure number of millimetres, so it is only right in the thesis's own units."""
 PRESSURE: Dimension = (1, -1, -2)
 """Stress, pressure and elastic moduli, also E* [Pa]."""
 MOMENTUM: Dimension = (1, 1, -1)
 MINDLIN: Dimension = (1, -1, -2)
 """The Mindlin tangential factor (k_t = factor · sqrt(R δ)) has the unit of a modulus."""
 INERTIA: Dimension = (1, 2, 0)
+
+
+_DIMENSIONS = {
+    "mass": MASS, "length": LENGTH, "time": TIME, "density": DENSITY, "velocity": VELOCITY,
+    "angular velocity": ANGULAR_VELOCITY, "acceleration": ACCELERATION, "force": FORCE,
+    "torque and energy": TORQUE, "stiffness": STIFFNESS, "damping": DAMPING,
+    "Hertz viscosity": HERTZ_VISCOSITY, "thesis Hertz viscosity": THESIS_HERTZ_VISCOSITY,
+    "pressure": PRESSURE, "momentum": MOMENTUM,
+    "Mindlin factor": MINDLIN, "inertia": INERTIA,
+}
+"""Every dimension the package converts: a unit system must give each a finite, non-zero
+scale, or a conversion would overflow or divide by zero."""
 
 
 @dataclass(frozen=True)
@@ -52,13 +73,23 @@ class UnitSystem:
     def __post_init__(self) -> None:
         for name in ("mass", "length", "time"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and v > 0 and v < float("inf")):
+            if not (isinstance(v, int | float) and 0 < v < 1.7976931348623157e308):
                 raise ValueError(f"UnitSystem.{name}: = {v!r} must be a finite number > 0")
+        for label, dim in _DIMENSIONS.items():
+            s = self.scale(dim)
+            if not 0 < s < math.inf:
+                raise ValueError(
+                    f"UnitSystem: mass = {self.mass!r}, length = {self.length!r}, time = "
+                    f"{self.time!r} make the scale of {label} {s}, outside the float range")
 
     def scale(self, dim: Dimension) -> float:
         """The factor SP that turns an SI value of dimension ``dim`` into engine units."""
         a, b, c = dim
-        return (1.0 / self.mass) ** a * (1.0 / self.length) ** b * (1.0 / self.time) ** c
+        try:
+            return (1.0 / self.mass) ** a * (1.0 / self.length) ** b * (1.0 / self.time) ** c
+        except OverflowError:  # a power beyond the float range: the scale is 0 or inf
+            log = -(a * math.log(self.mass) + b * math.log(self.length) + c * math.log(self.time))
+            return math.inf if log > 0 else 0.0
 
     def to_engine(self, value, dim: Dimension):
         """SI → engine units (scalars or numpy arrays)."""
@@ -67,6 +98,15 @@ class UnitSystem:
     def to_si(self, value, dim: Dimension):
         """Engine units → SI."""
         return value / self.scale(dim)
+
+
+def hertz_viscosity_from_thesis(value: float) -> float:
+    """η_H in kg/(m·s) from a thesis table value in kg/(√m·s): value / sqrt(1 mm).
+
+    >>> round(hertz_viscosity_from_thesis(221.35))   # Table 5.2, glass: the code value 7000
+    7000
+    """
+    return value / math.sqrt(1e-3)
 
 
 SI = UnitSystem()

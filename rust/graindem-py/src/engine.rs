@@ -6,10 +6,12 @@ use graindem::bonds::Bond;
 use graindem::contact::{
     Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
 };
+use graindem::fire::{FireParams, Residual};
 use graindem::integrate::Integrator;
 use graindem::measure;
 use graindem::particles::ParticlesInit;
 use graindem::periodic_box::{Boundary, PeriodicBox};
+use graindem::response::ResponseParams;
 use graindem::{Mat3, SceneState, Simulation, StepParams, Vec3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -18,6 +20,15 @@ use pyo3::types::PyDict;
 
 use crate::convert;
 use crate::errors::{to_py, value_error};
+
+fn residual_dict<'py>(py: Python<'py>, r: &Residual) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("criterion", r.criterion)?;
+    d.set_item("max_force", r.max_force)?;
+    d.set_item("mean_contact_force", r.mean_contact_force)?;
+    d.set_item("contacts", r.contacts)?;
+    Ok(d)
+}
 
 fn to_array2<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
     let flat: Vec<f64> = v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect();
@@ -130,11 +141,15 @@ fn contact_model(
 
 fn bonds(obj: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<Bond>> {
     let Some(d) = obj else { return Ok(Vec::new()) };
-    let i = convert::indices("bonds.i", &item(d, "i")?)?;
-    let j = convert::indices("bonds.j", &item(d, "j")?)?;
-    let k = convert::scalars("bonds.stiffness", &item(d, "stiffness")?)?;
-    let l = convert::scalars("bonds.rest_length", &item(d, "rest_length")?)?;
-    let g = convert::scalars("bonds.damping", &item(d, "damping")?)?;
+    let field = |key: &str| -> PyResult<Bound<'_, PyAny>> {
+        d.get_item(key)?
+            .ok_or_else(|| value_error(&format!("bonds.{key}"), "is missing"))
+    };
+    let i = convert::indices("bonds.i", &field("i")?)?;
+    let j = convert::indices("bonds.j", &field("j")?)?;
+    let k = convert::scalars("bonds.stiffness", &field("stiffness")?)?;
+    let l = convert::scalars("bonds.rest_length", &field("rest_length")?)?;
+    let g = convert::scalars("bonds.damping", &field("damping")?)?;
     let n = i.len();
     for (name, len) in [
         ("bonds.j", j.len()),
@@ -182,21 +197,25 @@ impl Engine {
         mass: &Bound<'_, PyAny>,
         material: &Bound<'_, PyAny>,
         fixed: &Bound<'_, PyAny>,
-        pair_params: &Bound<'_, PyDict>,
-        normal: Option<&str>,
-        tangential: &str,
-        attraction: &str,
-        dt: f64,
-        integrator: &str,
-        background_damping: f64,
-        rotational_damping: f64,
+        pair_params: &Bound<'_, PyAny>,
+        normal: Option<&Bound<'_, PyAny>>,
+        tangential: &Bound<'_, PyAny>,
+        attraction: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        integrator: &Bound<'_, PyAny>,
+        background_damping: &Bound<'_, PyAny>,
+        rotational_damping: &Bound<'_, PyAny>,
         gravity: &Bound<'_, PyAny>,
         box_matrix: Option<&Bound<'_, PyAny>>,
-        skin: f64,
-        bonds: Option<&Bound<'_, PyDict>>,
-        max_overlap_fraction: f64,
-        threads: usize,
+        skin: &Bound<'_, PyAny>,
+        bonds: Option<&Bound<'_, PyAny>>,
+        max_overlap_fraction: &Bound<'_, PyAny>,
+        threads: &Bound<'_, PyAny>,
     ) -> PyResult<Self> {
+        let threads = usize::try_from(convert::count("threads", threads)?)
+            .map_err(|_| value_error("threads", "does not fit in a machine word"))?;
+        let normal = normal.map(|v| convert::text("normal", v)).transpose()?;
+        let bonds = bonds.map(|v| convert::dict("bonds", v)).transpose()?;
         let init = ParticlesInit {
             position: convert::vectors("position", position)?,
             velocity: convert::vectors("velocity", velocity)?,
@@ -213,21 +232,26 @@ impl Engine {
             }
         };
         let params = StepParams {
-            dt,
-            integrator: Integrator::from_name(integrator).map_err(to_py)?,
-            background_damping,
-            rotational_damping,
+            dt: convert::real("dt", dt)?,
+            integrator: Integrator::from_name(&convert::text("integrator", integrator)?)
+                .map_err(to_py)?,
+            background_damping: convert::real("background_damping", background_damping)?,
+            rotational_damping: convert::real("rotational_damping", rotational_damping)?,
             gravity: convert::vector("gravity", gravity)?,
-            skin,
-            max_overlap_fraction,
+            skin: convert::real("skin", skin)?,
+            max_overlap_fraction: convert::real("max_overlap_fraction", max_overlap_fraction)?,
             threads,
         };
         let sim = Simulation::new(
             init,
             boundary,
-            pair_table(pair_params)?,
-            contact_model(normal, tangential, attraction)?,
-            self::bonds(bonds)?,
+            pair_table(&convert::dict("pair_params", pair_params)?)?,
+            contact_model(
+                normal.as_deref(),
+                &convert::text("tangential", tangential)?,
+                &convert::text("attraction", attraction)?,
+            )?,
+            self::bonds(bonds.as_ref())?,
             params,
         )
         .map_err(to_py)?;
@@ -236,9 +260,17 @@ impl Engine {
 
     /// Advances `steps` steps, releasing the GIL for each chunk of `chunk` steps and checking
     /// for KeyboardInterrupt between chunks.
-    #[pyo3(signature = (steps, chunk = 2000))]
-    fn run(&mut self, py: Python<'_>, steps: u64, chunk: u64) -> PyResult<()> {
-        let chunk = chunk.max(1);
+    #[pyo3(signature = (steps, chunk = None))]
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        steps: &Bound<'_, PyAny>,
+        chunk: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let steps = convert::count("steps", steps)?;
+        let chunk = chunk
+            .map_or(Ok(2000), |c| convert::count("chunk", c))?
+            .max(1);
         let mut left = steps;
         while left > 0 {
             let n = left.min(chunk);
@@ -253,6 +285,102 @@ impl Engine {
     /// Evaluates forces for the current state if they are stale (no spring is advanced twice).
     fn ensure_forces(&mut self) -> PyResult<()> {
         self.sim.ensure_forces().map_err(to_py)
+    }
+
+    /// FIRE minimisation at fixed box (`graindem::fire`), GIL released for the whole run.
+    /// Returns steps, converged, criterion, max_force, mean_contact_force, contacts and
+    /// energy_ratio.
+    #[pyo3(signature = (*, ftol, max_steps, dt_max_factor, dt_min_factor, n_delay, f_inc, f_dec,
+        alpha_start, f_alpha, max_move_fraction))]
+    #[allow(clippy::too_many_arguments)]
+    fn minimize_fire<'py>(
+        &mut self,
+        py: Python<'py>,
+        ftol: f64,
+        max_steps: u64,
+        dt_max_factor: f64,
+        dt_min_factor: f64,
+        n_delay: u64,
+        f_inc: f64,
+        f_dec: f64,
+        alpha_start: f64,
+        f_alpha: f64,
+        max_move_fraction: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let params = FireParams {
+            ftol,
+            max_steps,
+            dt_max_factor,
+            dt_min_factor,
+            n_delay,
+            f_inc,
+            f_dec,
+            alpha_start,
+            f_alpha,
+            max_move_fraction,
+        };
+        let sim = &mut self.sim;
+        let r = py.detach(|| sim.minimize_fire(&params)).map_err(to_py)?;
+        let d = residual_dict(py, &r.residual)?;
+        d.set_item("steps", r.steps)?;
+        d.set_item("converged", r.converged)?;
+        d.set_item("energy_ratio", r.energy_ratio)?;
+        Ok(d)
+    }
+
+    /// The unbalanced force of the current state from its elastic forces; the state is left
+    /// as it was. Returns criterion, max_force, mean_contact_force and contacts.
+    fn static_residual<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.sim;
+        let r = py.detach(|| sim.static_residual()).map_err(to_py)?;
+        residual_dict(py, &r)
+    }
+
+    /// Tangent stiffness by linear response (`graindem::response`), GIL released. Returns
+    /// stiffness and affine_stiffness (6×6, engine stress units), the moduli bulk, shear,
+    /// shear_xy and their affine counterparts, stress (3×3), removed,
+    /// contacts, at_coulomb_limit, solver, asymmetry, iterations and residuals (per solve),
+    /// converged.
+    #[pyo3(signature = (*, rtol, max_iter))]
+    fn elastic_response<'py>(
+        &self,
+        py: Python<'py>,
+        rtol: f64,
+        max_iter: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &self.sim;
+        let params = ResponseParams { rtol, max_iter };
+        let r = py.detach(|| sim.elastic_response(&params)).map_err(to_py)?;
+        let voigt = |c: &[[f64; 6]; 6]| Array2::from_shape_fn((6, 6), |(i, j)| c[i][j]);
+        let d = PyDict::new(py);
+        d.set_item("stiffness", voigt(&r.stiffness).into_pyarray(py))?;
+        d.set_item(
+            "affine_stiffness",
+            voigt(&r.affine_stiffness).into_pyarray(py),
+        )?;
+        let (m, a) = (r.moduli(), r.affine_moduli());
+        d.set_item("bulk", m.bulk)?;
+        d.set_item("shear", m.shear)?;
+        d.set_item("shear_xy", m.shear_xy)?;
+        d.set_item("bulk_affine", a.bulk)?;
+        d.set_item("shear_affine", a.shear)?;
+        d.set_item("shear_xy_affine", a.shear_xy)?;
+        d.set_item("stress", to_matrix(py, &r.stress))?;
+        d.set_item("removed", to_array1(py, r.removed.clone()))?;
+        d.set_item("contacts", r.contacts)?;
+        d.set_item("at_coulomb_limit", r.at_coulomb_limit)?;
+        d.set_item("solver", r.solver.name())?;
+        d.set_item("asymmetry", r.asymmetry)?;
+        d.set_item(
+            "iterations",
+            to_array1(py, r.solves.iter().map(|s| s.iterations as u64).collect()),
+        )?;
+        d.set_item(
+            "residuals",
+            to_array1(py, r.solves.iter().map(|s| s.relative_residual).collect()),
+        )?;
+        d.set_item("converged", r.solves.iter().all(|s| s.converged))?;
+        Ok(d)
     }
 
     #[getter]
@@ -272,15 +400,16 @@ impl Engine {
         self.sim.params().dt
     }
     #[setter(dt)]
-    fn set_dt(&mut self, dt: f64) -> PyResult<()> {
-        self.sim.set_dt(dt).map_err(to_py)
+    fn set_dt(&mut self, dt: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.sim.set_dt(convert::real("dt", dt)?).map_err(to_py)
     }
     #[getter]
     fn background_damping(&self) -> f64 {
         self.sim.params().background_damping
     }
     #[setter(background_damping)]
-    fn set_background_damping(&mut self, g: f64) -> PyResult<()> {
+    fn set_background_damping(&mut self, g: &Bound<'_, PyAny>) -> PyResult<()> {
+        let g = convert::real("background_damping", g)?;
         self.sim.set_background_damping(g).map_err(to_py)
     }
     #[getter]
@@ -426,6 +555,19 @@ impl Engine {
     fn min_contact_time(&self) -> Option<f64> {
         self.sim.min_contact_time()
     }
+    /// The integrator's time-step limit (`graindem::guard`): a dict with `dt_max`,
+    /// `contact_time`, `suggested_dt` and `limited_by`, or None without interactions.
+    fn stability_limit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(l) = self.sim.stability_limit() else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("dt_max", l.dt_max)?;
+        d.set_item("contact_time", l.contact_time)?;
+        d.set_item("suggested_dt", l.suggested_dt())?;
+        d.set_item("limited_by", l.limited_by)?;
+        Ok(Some(d))
+    }
 
     /// Everything an exact restart needs, as a dict of arrays.
     fn export_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -481,11 +623,13 @@ impl Engine {
             to_array1(py, c.iter().map(|x| x.2.overlap).collect()),
         )?;
         d.set_item("forces_valid", s.forces_valid)?;
+        d.set_item("slip_pending", s.slip_pending)?;
         Ok(d)
     }
 
     /// Restores a state from `export_state` (of an engine built with the same particles).
-    fn import_state(&mut self, d: &Bound<'_, PyDict>) -> PyResult<()> {
+    fn import_state(&mut self, d: &Bound<'_, PyAny>) -> PyResult<()> {
+        let d = &convert::dict("state", d)?;
         let opt_matrix = |key: &str| -> PyResult<Option<Mat3>> {
             let v = item(d, key)?;
             if v.is_none() {
@@ -561,6 +705,9 @@ impl Engine {
             forces_valid: item(d, "forces_valid")?
                 .extract()
                 .map_err(|_| value_error("forces_valid", "must be a bool"))?,
+            slip_pending: item(d, "slip_pending")?
+                .extract()
+                .map_err(|_| value_error("slip_pending", "must be a bool"))?,
         };
         self.sim.import_state(state).map_err(to_py)
     }

@@ -43,7 +43,8 @@ pub struct ForceInputs<'a> {
     /// The velocity gradient L of a deforming box, `None` at rest.
     pub velocity_gradient: Option<Mat3>,
     pub attraction: Attraction,
-    pub dt: f64,
+    /// Time over which the springs slip in this evaluation: Δt after a drift, 0 otherwise.
+    pub slip_dt: f64,
 }
 
 /// Gravity and background damping, added to each particle's contact force:
@@ -324,6 +325,25 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 slot_torque.write(slot, Vec3::zeros());
             }
             slot_force.write(slot, Vec3::zeros());
+            if branch.norm_squared() == 0.0 {
+                // Coincident centres have no normal, hence no force, but they overlap by
+                // r_a + r_b: recording that lets the overlap limit stop the run instead of
+                // passing silently.
+                let overlap = ra + rb;
+                worst = worst.max(overlap / ra.min(rb));
+                if let Some(rec) = record.as_deref_mut() {
+                    rec.push(ContactRecord {
+                        i: inp.ids[a],
+                        j: inp.ids[b],
+                        image: e.image(),
+                        force: PairForce {
+                            overlap,
+                            ..PairForce::default()
+                        },
+                        spring: Vec3::zeros(),
+                    });
+                }
+            }
             continue;
         };
         let params = match single {
@@ -359,8 +379,16 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 _ => v_slip,
             };
             let kt = T::stiffness(params, g.overlap, g.d_eff);
-            let u =
-                tangential::update(&mut springs[m], &n, &v_slip, &v_td, kt, params, f_n, inp.dt);
+            let u = tangential::update(
+                &mut springs[m],
+                &n,
+                &v_slip,
+                &v_td,
+                kt,
+                params,
+                f_n,
+                inp.slip_dt,
+            );
             force += u.force;
             let arm = n.cross(&u.force);
             torque_a = -arm * ra;

@@ -84,6 +84,30 @@ pub(crate) struct Completion<'a> {
     pub predicted: bool,
 }
 
+/// Which kinetic energy a [`Sweep`] sums (for the blow-up guard, `crate::guard`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum KineticAt {
+    None,
+    /// After the pending kick: the end of the previous velocity Verlet step.
+    AfterPendingKick,
+    /// After the kick.
+    AfterKick,
+}
+
+/// What a [`Sweep`] found.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SweepReport {
+    /// Largest squared displacement |x − r|² from the neighbour reference.
+    pub max_displacement2: f64,
+    /// Σ ½ m v² (+ ½ I ω² with rotation) at the point `kinetic` asked for, summed within fixed
+    /// chunks and then in chunk order (the same bits for any thread count).
+    pub kinetic: Option<f64>,
+    /// Whether every position is finite after the drift.
+    pub positions_finite: bool,
+    /// Whether every completed force and torque is finite.
+    pub forces_finite: bool,
+}
+
 /// One fused sweep of the integrator over the particles (internal order), in this order per
 /// particle:
 /// 0. `completion`: the mirror slots and body forces are added to F, T;
@@ -103,49 +127,80 @@ pub(crate) struct Sweep<'a> {
     pub map: Option<Mat3>,
     pub rotation: bool,
     pub predict: Option<f64>,
+    pub kinetic: KineticAt,
+}
+
+/// The per-particle arrays a [`Sweep`] reads and writes, in internal order.
+pub(crate) struct SweepArrays<'a> {
+    pub position: &'a mut [Vec3],
+    pub velocity: &'a mut [Vec3],
+    pub angular_velocity: &'a mut [Vec3],
+    pub force: &'a mut [Vec3],
+    pub torque: &'a mut [Vec3],
+    /// Dashpot velocities of the predicting scheme (empty otherwise).
+    pub damping: (&'a mut [Vec3], &'a mut [Vec3]),
+    pub mass: &'a [f64],
+    pub inertia: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    /// Neighbour reference positions (empty when there is no list or no drift).
+    pub reference: &'a mut [Vec3],
+}
+
+/// What one chunk of a sweep found.
+#[derive(Clone, Copy)]
+struct ChunkReport {
+    worst: f64,
+    kinetic: f64,
+    positions_finite: bool,
+    forces_finite: bool,
 }
 
 impl Sweep<'_> {
-    /// Runs the sweep on the particle arrays of `ws` (whose springs and mirrors it leaves
-    /// alone), mapping `reference` (empty when there is no neighbour list); returns the largest
-    /// squared displacement |x − r|² for the neighbour-list test.
-    #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &self,
-        position: &mut [Vec3],
-        velocity: &mut [Vec3],
-        angular_velocity: &mut [Vec3],
-        force: &mut [Vec3],
-        torque: &mut [Vec3],
-        damping: (&mut [Vec3], &mut [Vec3]),
-        inv_mass: &[f64],
-        inv_inertia: &[f64],
-        reference: &mut [Vec3],
-    ) -> f64 {
+    /// Runs the sweep.
+    pub fn run(&self, a: SweepArrays<'_>) -> SweepReport {
         const CHUNK: usize = 256;
-        let n = position.len();
+        let n = a.position.len();
         let count = n.div_ceil(CHUNK);
-        let (im, ii) = (inv_mass, inv_inertia);
-        let refs = pieces((reference.len() == n).then_some(reference), CHUNK, count);
-        let with_damping = damping.0.len() == n;
-        let dv = pieces(with_damping.then_some(damping.0), CHUNK, count);
-        let dw = pieces(with_damping.then_some(damping.1), CHUNK, count);
+        let (im, ii, mass, inertia) = (a.inv_mass, a.inv_inertia, a.mass, a.inertia);
+        let refs = pieces(
+            (a.reference.len() == n).then_some(a.reference),
+            CHUNK,
+            count,
+        );
+        let with_damping = a.damping.0.len() == n;
+        let dv = pieces(with_damping.then_some(a.damping.0), CHUNK, count);
+        let dw = pieces(with_damping.then_some(a.damping.1), CHUNK, count);
         let s = *self;
-        position
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        let chunks: Vec<ChunkReport> = a
+            .position
             .par_chunks_mut(CHUNK)
-            .zip(velocity.par_chunks_mut(CHUNK))
-            .zip(angular_velocity.par_chunks_mut(CHUNK))
+            .zip(a.velocity.par_chunks_mut(CHUNK))
+            .zip(a.angular_velocity.par_chunks_mut(CHUNK))
             .zip(
-                force
+                a.force
                     .par_chunks_mut(CHUNK)
-                    .zip(torque.par_chunks_mut(CHUNK)),
+                    .zip(a.torque.par_chunks_mut(CHUNK)),
             )
             .zip(refs.into_par_iter())
             .zip(dv.into_par_iter().zip(dw.into_par_iter()))
             .enumerate()
             .map(|(c, (((((x, v), w), (f, t)), mut r), (mut dv, mut dw)))| {
                 let lo = c * CHUNK;
-                let mut worst: f64 = 0.0;
+                let mut out = ChunkReport {
+                    worst: 0.0,
+                    kinetic: 0.0,
+                    positions_finite: true,
+                    forces_finite: true,
+                };
+                let energy = |k: usize, v: &Vec3, w: &Vec3| {
+                    let mut e = 0.5 * mass[k] * v.norm_squared();
+                    if s.rotation {
+                        e += 0.5 * inertia[k] * w.norm_squared();
+                    }
+                    e
+                };
                 for m in 0..x.len() {
                     let k = lo + m;
                     if let Some(c) = &s.completion {
@@ -174,29 +229,37 @@ impl Sweep<'_> {
                             if gamma_r > 0.0 {
                                 t[m] -= wd * gamma_r;
                             }
+                            out.forces_finite &= finite(&f[m]) && finite(&t[m]);
                         }
                     }
                     if let Some(h0) = s.pending_kick {
                         v[m] += f[m] * (h0 * im[k]);
+                        if s.rotation {
+                            w[m] += t[m] * (h0 * ii[k]);
+                        }
+                        if s.kinetic == KineticAt::AfterPendingKick {
+                            out.kinetic += energy(k, &v[m], &w[m]);
+                        }
                     }
                     v[m] += f[m] * (s.kick * im[k]);
                     if s.rotation {
-                        if let Some(h0) = s.pending_kick {
-                            w[m] += t[m] * (h0 * ii[k]);
-                        }
                         w[m] += t[m] * (s.kick * ii[k]);
+                    }
+                    if s.kinetic == KineticAt::AfterKick {
+                        out.kinetic += energy(k, &v[m], &w[m]);
                     }
                     if s.drift {
                         x[m] = match &s.map {
                             None => x[m] + v[m] * s.dt,
                             Some(map) => map * x[m] + v[m] * s.dt,
                         };
+                        out.positions_finite &= finite(&x[m]);
                     }
                     if let Some(r) = r.as_deref_mut() {
                         if let Some(map) = &s.map {
                             r[m] = map * r[m];
                         }
-                        worst = worst.max((x[m] - r[m]).norm_squared());
+                        out.worst = out.worst.max((x[m] - r[m]).norm_squared());
                     }
                     if let (Some(hp), Some(dv), Some(dw)) =
                         (s.predict, dv.as_deref_mut(), dw.as_deref_mut())
@@ -207,8 +270,14 @@ impl Sweep<'_> {
                         }
                     }
                 }
-                worst
+                out
             })
-            .reduce(|| 0.0, f64::max)
+            .collect();
+        SweepReport {
+            max_displacement2: chunks.iter().map(|c| c.worst).fold(0.0, f64::max),
+            kinetic: (s.kinetic != KineticAt::None).then(|| chunks.iter().map(|c| c.kinetic).sum()),
+            positions_finite: chunks.iter().all(|c| c.positions_finite),
+            forces_finite: chunks.iter().all(|c| c.forces_finite),
+        }
     }
 }

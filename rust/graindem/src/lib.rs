@@ -23,13 +23,17 @@
 pub mod bonds;
 pub mod contact;
 pub mod error;
+pub mod fire;
 pub mod forces;
+pub mod guard;
 pub mod integrate;
 pub mod math;
 pub mod measure;
 pub mod neighbor;
 pub mod particles;
 pub mod periodic_box;
+pub mod reduce;
+pub mod response;
 pub mod simulation;
 mod workspace;
 

@@ -131,22 +131,16 @@ pub fn spatial_order(
     };
     let (dims, periodic, coords): ([usize; 3], bool, Vec<Vec3>) = match boundary {
         Boundary::Periodic(b) => {
+            check_box_width(b, range)?;
             let w = b.perpendicular_widths();
-            let wmin = w.min();
-            if wmin <= 2.0 * range {
-                return Err(invalid(
-                    "box",
-                    format!(
-                        "is too small: its narrowest width {wmin:.6e} must exceed twice the \
-                         interaction range 2·(2 r_max + skin) = {:.6e}",
-                        2.0 * range
-                    ),
-                ));
-            }
+            // Cells no narrower than the range, and at most ~8 per particle along the grid (a
+            // box far larger than the particles would otherwise ask for more cells than memory
+            // holds; wider cells find the same pairs).
+            let cap = ((8 * n) as f64).cbrt().ceil().max(3.0);
             let dims = [
-                (w[0] / range).floor() as usize,
-                (w[1] / range).floor() as usize,
-                (w[2] / range).floor() as usize,
+                (w[0] / range).floor().min(cap) as usize,
+                (w[1] / range).floor().min(cap) as usize,
+                (w[2] / range).floor().min(cap) as usize,
             ];
             if n < BRUTE_FORCE_BELOW || dims.iter().any(|&d| d < 3) {
                 return Ok(SpatialOrder {
@@ -233,6 +227,23 @@ pub fn spatial_order(
         },
         range,
     })
+}
+
+/// Refuses a periodic box whose narrowest perpendicular width does not exceed twice the
+/// interaction range `range` = 2 r_max + skin: the minimum image would then be ambiguous.
+pub fn check_box_width(b: &PeriodicBox, range: f64) -> Result<()> {
+    let wmin = b.perpendicular_widths().min();
+    if wmin > 2.0 * range {
+        return Ok(());
+    }
+    Err(invalid(
+        "box",
+        format!(
+            "is too small: its narrowest width {wmin:.6e} must exceed twice the interaction \
+             range 2·(2 r_max + skin) = {:.6e}",
+            2.0 * range
+        ),
+    ))
 }
 
 /// Reorders `v` so that `v_new[k] = v_old[source[k]]`.
@@ -360,7 +371,9 @@ impl NeighborList {
         };
         // Every particle's partners of both kinds, sorted by id: (partner, image).
         let chunk = 512usize;
-        let parts: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..n.div_ceil(chunk))
+        // Per chunk of particles: the row lengths and the rows' (partner, image) entries.
+        type Rows = (Vec<u32>, Vec<(u32, u32)>);
+        let parts: Vec<Rows> = (0..n.div_ceil(chunk))
             .into_par_iter()
             .map(|c| {
                 let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
@@ -730,6 +743,30 @@ mod tests {
             }
         }
         assert!(kept > 0);
+    }
+
+    /// A box 10^7 times wider than the spheres asked for ~10^20 cells (a capacity-overflow
+    /// panic); the grid is capped and finds the same pairs as the all-pairs search.
+    #[test]
+    fn a_box_far_wider_than_the_spheres_gets_a_bounded_grid() {
+        let mut seed = 11;
+        let n = 200;
+        let b = PeriodicBox::cuboid(1.0, 1.0, 1.0).unwrap();
+        let mut pos: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)))
+            .collect();
+        pos[1] = pos[0] + Vec3::new(1.5e-7, 0.0, 0.0); // one pair in contact
+        let rad = vec![1e-7; n];
+        let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 1e-8);
+        let pairs: Vec<(u32, u32)> = (0..n)
+            .flat_map(|k| {
+                list.of(k)
+                    .iter()
+                    .map(|e| (ids[k], ids[e.j as usize]))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        assert_eq!(pairs, vec![(0, 1)]);
     }
 
     #[test]

@@ -29,11 +29,18 @@ use crate::error::{finite, invalid, non_negative, positive, Error, Result};
 use crate::forces::{
     complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary, CLEAN,
 };
-use crate::integrate::{Completion, Integrator, Sweep};
+use crate::guard::KineticGuard;
+use crate::integrate::{Completion, Integrator, KineticAt, Sweep, SweepArrays};
 use crate::math::{Mat3, Vec3};
-use crate::neighbor::{carry_over, image_offsets, spatial_order, NeighborList, ZERO_IMAGE};
+use crate::neighbor::{
+    carry_over, check_box_width, image_of, image_offsets, spatial_order, NeighborList, ZERO_IMAGE,
+};
 use crate::particles::{Particles, ParticlesInit};
-use crate::periodic_box::Boundary;
+use crate::periodic_box::{Boundary, PeriodicBox};
+
+/// Most worker threads a simulation may ask for (more only spawns idle threads; a runaway
+/// value would exhaust the process's thread limit).
+pub const MAX_THREADS: usize = 1024;
 use crate::workspace::Workspace;
 
 /// Parameters of the step loop.
@@ -80,6 +87,12 @@ impl StepParams {
             finite(&format!("gravity[{a}]"), self.gravity[a])?;
         }
         non_negative("skin", self.skin)?;
+        if self.threads > MAX_THREADS {
+            return Err(invalid(
+                "threads",
+                format!("= {} must lie in 0..={MAX_THREADS}", self.threads),
+            ));
+        }
         positive("max_overlap_fraction", self.max_overlap_fraction)
     }
 }
@@ -105,12 +118,15 @@ pub struct SceneState {
     pub contacts: Vec<(u32, u32, PairForce)>,
     /// Whether `force` and `torque` hold the forces of the current state.
     pub forces_valid: bool,
+    /// Whether a drift is still to be accounted for in the springs.
+    pub slip_pending: bool,
 }
 
 /// The engine.
 pub struct Simulation {
-    /// The particles in the caller's order, brought up to date after every run and setter.
-    pub(crate) particles: Particles,
+    /// The particles in the caller's order, brought up to date after every run and setter (read
+    /// them here; change them through the setters).
+    pub particles: Particles,
     pub(crate) boundary: Boundary,
     pub(crate) table: PairTable,
     pub(crate) model: Option<ContactModel>,
@@ -124,6 +140,15 @@ pub struct Simulation {
     /// The touching pairs of the last recorded force evaluation, sorted by (i, j).
     pub(crate) contacts: Vec<ContactRecord>,
     pub(crate) forces_valid: bool,
+    /// A drift happened since the springs were last advanced: the next force evaluation
+    /// increments them by v_t Δt. Evaluations without a drift (after a state edit, or for a
+    /// measurement) leave them where they are: no time passed, so nothing slipped.
+    pub(crate) slip_pending: bool,
+    /// The blow-up test on the kinetic energy of each step ([`crate::guard`]).
+    pub(crate) kinetic_guard: KineticGuard,
+    /// During [`Simulation::evaluate_particles`] with `elastic`: dashpots and background
+    /// damping see zero velocities.
+    pub(crate) dashpots_at_rest: bool,
     /// The last force evaluation still has to add the mirror slots and the body forces (done by
     /// the next integrator sweep; never true outside a run).
     pub(crate) incomplete: bool,
@@ -157,6 +182,7 @@ impl Simulation {
             .map_err(|e| invalid("threads", e.to_string()))?;
         let predicted = params.integrator == Integrator::VelocityVerletPredicted;
         let work = Workspace::new(&particles, predicted);
+        let kinetic_guard = KineticGuard::new(&particles);
         let mut sim = Simulation {
             particles,
             boundary,
@@ -170,6 +196,9 @@ impl Simulation {
             neighbors: None,
             contacts: Vec::new(),
             forces_valid: false,
+            slip_pending: false,
+            kinetic_guard,
+            dashpots_at_rest: false,
             incomplete: false,
             pool: Arc::new(pool),
         };
@@ -228,11 +257,17 @@ impl Simulation {
     fn predicted(&self) -> bool {
         self.params.integrator == Integrator::VelocityVerletPredicted
     }
+    /// Whether the dashpots see `damping_velocity` rather than the velocities themselves: with
+    /// the predicting integrator, and during an elastic evaluation (where they are zero).
+    fn separate_dashpots(&self) -> bool {
+        self.predicted() || self.dashpots_at_rest
+    }
 
     /// Changes the time step.
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
         positive("dt", dt)?;
         self.params.dt = dt;
+        self.kinetic_guard.reset();
         Ok(())
     }
 
@@ -241,11 +276,13 @@ impl Simulation {
         non_negative("background_damping", gamma)?;
         self.params.background_damping = gamma;
         self.forces_valid = false;
+        self.kinetic_guard.reset();
         Ok(())
     }
 
     /// Sets the velocity gradient L of the periodic box (from the next drift).
     pub fn set_velocity_gradient(&mut self, l: Mat3) -> Result<()> {
+        self.kinetic_guard.reset();
         match &mut self.boundary {
             Boundary::Periodic(b) => b.set_velocity_gradient(l),
             Boundary::Open => Err(invalid(
@@ -267,15 +304,51 @@ impl Simulation {
             .h()
             .try_inverse()
             .ok_or_else(|| invalid("box", "is singular"))?;
+        // Refuse a box the neighbour list cannot use before anything is changed.
+        let new_box = PeriodicBox::new(h)?;
+        if self.model.is_some() {
+            check_box_width(
+                &new_box,
+                2.0 * self.particles.max_radius() + self.params.skin,
+            )?;
+        }
         let map = h * old_inv;
+        let old_box = b.clone();
         b.set_h(h)?;
+        self.load_springs_affinely(&old_box, &map);
         for x in self.work.position.iter_mut() {
             *x = map * *x;
         }
         self.forces_valid = false;
+        self.kinetic_guard.reset();
         let built = self.rebuild_neighbors();
         self.sync_out();
         built
+    }
+
+    /// An affine jump x ← M x moves contact i relative to j by Δl = (M − I) l: a sticking
+    /// spring takes up its tangential part, ξ += Δl − (Δl·n′) n′ with n′ the new normal, exactly
+    /// as a strain applied over many steps through the velocity gradient would load it. The
+    /// Coulomb cap applies at the next force evaluation. The contacts are those of the last
+    /// force evaluation, when it is current.
+    fn load_springs_affinely(&mut self, old_box: &PeriodicBox, map: &Mat3) {
+        if !self.rotation() || !self.forces_valid {
+            return;
+        }
+        let Some(list) = &self.neighbors else { return };
+        let strain = map - Mat3::identity();
+        let w = &mut self.work;
+        for c in &self.contacts {
+            let (i, j) = (c.i, c.j);
+            let Some(e) = list.find(i, j, &w.rank, &w.ids) else {
+                continue;
+            };
+            let (ki, kj) = (w.rank[i as usize] as usize, w.rank[j as usize] as usize);
+            let l = w.position[ki] - w.position[kj] + old_box.image_offset(image_of(c.image));
+            let dl = strain * l;
+            let n = (l + dl).normalize();
+            w.springs[e] += dl - n * dl.dot(&n);
+        }
     }
 
     /// Overwrites positions (validated) and rebuilds the neighbour list.
@@ -283,6 +356,7 @@ impl Simulation {
         self.check_vectors("position", &position)?;
         self.work.position = self.work.to_internal(&position);
         self.forces_valid = false;
+        self.kinetic_guard.reset();
         let built = self.rebuild_neighbors();
         self.sync_out();
         built
@@ -294,6 +368,7 @@ impl Simulation {
         self.work.velocity = self.work.to_internal(&velocity);
         self.particles.velocity = velocity;
         self.forces_valid = false;
+        self.kinetic_guard.reset();
         Ok(())
     }
 
@@ -303,6 +378,7 @@ impl Simulation {
         self.work.angular_velocity = self.work.to_internal(&w);
         self.particles.angular_velocity = w;
         self.forces_valid = false;
+        self.kinetic_guard.reset();
         Ok(())
     }
 
@@ -316,6 +392,7 @@ impl Simulation {
             .iter_mut()
             .for_each(|c| c.spring = Vec3::zeros());
         self.forces_valid = false;
+        self.kinetic_guard.reset();
     }
 
     fn check_vectors(&self, field: &str, v: &[Vec3]) -> Result<()> {
@@ -333,8 +410,87 @@ impl Simulation {
         Ok(())
     }
 
+    /// Takes over the dynamic state of `particles` (positions, velocities, forces, torques)
+    /// into the workspace, after code of the crate changed it there directly.
+    pub(crate) fn sync_in(&mut self) {
+        let w = &mut self.work;
+        let p = &self.particles;
+        w.position = w.to_internal(&p.position);
+        w.velocity = w.to_internal(&p.velocity);
+        w.angular_velocity = w.to_internal(&p.angular_velocity);
+        w.force = w.to_internal(&p.force);
+        w.torque = w.to_internal(&p.torque);
+    }
+
+    /// Evaluates the forces of the state held in `particles` (the caller's order), for the
+    /// minimiser and the linear response, which move the particles there: positions and
+    /// velocities are taken over, the neighbour list is rebuilt when `rebuild` and the motion
+    /// calls for it, the springs slip by v_t Δt when `slip_pending`, and with `elastic` the
+    /// dashpots and the background damping see zero velocities. The forces come back in
+    /// `particles`, the touching pairs are recorded.
+    pub(crate) fn evaluate_particles(&mut self, rebuild: bool, elastic: bool) -> Result<()> {
+        self.sync_in();
+        let pool = Arc::clone(&self.pool);
+        let out = pool.install(|| -> Result<()> {
+            if let (true, Some(list)) = (rebuild, &self.neighbors) {
+                let max_d2 = self
+                    .work
+                    .position
+                    .par_iter()
+                    .zip(list.reference().par_iter())
+                    .map(|(x, r)| (x - r).norm_squared())
+                    .reduce(|| 0.0, f64::max);
+                if list.needs_rebuild(max_d2, &self.boundary) {
+                    self.rebuild_neighbors()?;
+                }
+            }
+            if !elastic {
+                return self.compute_forces(true, false);
+            }
+            let n = self.work.len();
+            let saved = (
+                std::mem::replace(&mut self.work.damping_velocity, vec![Vec3::zeros(); n]),
+                std::mem::replace(
+                    &mut self.work.damping_angular_velocity,
+                    vec![Vec3::zeros(); n],
+                ),
+            );
+            self.dashpots_at_rest = true;
+            let out = self.compute_forces(true, false);
+            self.dashpots_at_rest = false;
+            self.work.damping_velocity = saved.0;
+            self.work.damping_angular_velocity = saved.1;
+            out
+        });
+        self.sync_out();
+        out
+    }
+
+    /// Every candidate pair (i < j, ids) of the neighbour list with the image of j and its
+    /// spring, sorted by (i, j).
+    pub(crate) fn pairs_by_id(&self) -> Vec<(u32, u32, [i32; 3], Vec3)> {
+        let Some(list) = &self.neighbors else {
+            return Vec::new();
+        };
+        let w = &self.work;
+        let mut out = Vec::with_capacity(list.pair_count());
+        for i in 0..w.len() {
+            let k = w.rank[i] as usize;
+            let first = list.offsets()[k] as usize;
+            for (m, e) in list.of(k).iter().enumerate() {
+                let spring = w
+                    .springs
+                    .get(first + m)
+                    .copied()
+                    .unwrap_or_else(Vec3::zeros);
+                out.push((i as u32, w.ids[e.j as usize], image_of(e.image()), spring));
+            }
+        }
+        out
+    }
+
     /// Brings the caller-order particle arrays up to date with the workspace.
-    fn sync_out(&mut self) {
+    pub(crate) fn sync_out(&mut self) {
         self.work.sync_out(&mut self.particles);
     }
 
@@ -342,7 +498,7 @@ impl Simulation {
 
     /// Wraps positions into the box, sorts the particles spatially and rebuilds the list,
     /// carrying the springs of the pairs that remain.
-    fn rebuild_neighbors(&mut self) -> Result<()> {
+    pub(crate) fn rebuild_neighbors(&mut self) -> Result<()> {
         let Some(model) = self.model else {
             return Ok(());
         };
@@ -398,7 +554,7 @@ impl Simulation {
     /// the touching pairs for measurements. With `defer` (and no bonds) the mirror slots and
     /// body forces are left for the next integrator sweep to add (`incomplete`).
     fn compute_forces(&mut self, record: bool, defer: bool) -> Result<()> {
-        let predicted = self.predicted();
+        let predicted = self.separate_dashpots();
         let defer = defer && self.bonds.is_empty();
         let mut summary = CLEAN;
         let w = &mut self.work;
@@ -425,7 +581,11 @@ impl Simulation {
                     images: &images,
                     velocity_gradient: gradient,
                     attraction: model.attraction,
-                    dt: self.params.dt,
+                    slip_dt: if self.slip_pending {
+                        self.params.dt
+                    } else {
+                        0.0
+                    },
                 };
                 let out = Outputs {
                     springs: &mut w.springs,
@@ -462,7 +622,8 @@ impl Simulation {
                 false
             }
         };
-        let unstable = !summary.finite || summary.worst > self.params.max_overlap_fraction;
+        self.slip_pending = false;
+        let mut unstable = !summary.finite || summary.worst > self.params.max_overlap_fraction;
         if contacts && defer && !unstable {
             self.incomplete = true;
         } else {
@@ -474,6 +635,14 @@ impl Simulation {
             }
             if !(contacts && self.bonds.is_empty()) {
                 self.add_body_forces();
+            }
+            if !self.bonds.is_empty() || self.body_forces().active() {
+                // Bonds and body forces are added after the pair sums were checked.
+                let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+                let w = &self.work;
+                let ok = w.force.par_iter().all(finite) && w.torque.par_iter().all(finite);
+                summary.finite &= ok;
+                unstable |= !ok;
             }
         }
         if unstable {
@@ -488,7 +657,7 @@ impl Simulation {
     /// velocities of the integrator.
     fn body_forces(&self) -> BodyForces<'_> {
         let w = &self.work;
-        let (v, om) = if self.predicted() {
+        let (v, om) = if self.separate_dashpots() {
             (&w.damping_velocity, &w.damping_angular_velocity)
         } else {
             (&w.velocity, &w.angular_velocity)
@@ -541,15 +710,23 @@ impl Simulation {
         self.work.torque = torque;
     }
 
+    /// Adds the bonded springs; their dashpots see the predicted velocities when the
+    /// integrator predicts them, like the contact dashpots.
     fn add_bonds(&mut self) {
+        let predicted = self.separate_dashpots();
         let w = &mut self.work;
+        let v = if predicted {
+            &w.damping_velocity
+        } else {
+            &w.velocity
+        };
         for b in &self.bonds {
             let (i, j) = (w.rank[b.i as usize] as usize, w.rank[b.j as usize] as usize);
             let mut l = w.position[i] - w.position[j];
             if let Boundary::Periodic(bx) = &self.boundary {
                 l += bx.image_offset(bx.minimum_image_shift(&w.position[i], &w.position[j]));
             }
-            let f = b.force(&l, &(w.velocity[i] - w.velocity[j]));
+            let f = b.force(&l, &(v[i] - v[j]));
             w.force[i] += f;
             w.force[j] -= f;
         }
@@ -593,7 +770,7 @@ impl Simulation {
             step: self.step,
             reason,
             particles: involved,
-            suggested_dt: self.min_contact_time().map(|t| t / 50.0),
+            suggested_dt: self.stability_limit().map(|l| l.suggested_dt()),
         }
     }
 
@@ -644,14 +821,19 @@ impl Simulation {
 
     // ---- stepping ----------------------------------------------------------------------------
 
-    /// The fused completion/kick/drift sweep (`integrate::Sweep`); rebuilds the neighbour list
+    /// The fused completion/kick/drift sweep (`integrate::Sweep`), then the checks of its
+    /// report: non-finite positions or forces stop the run, the kinetic energy goes to the
+    /// blow-up guard (as the energy of step `kinetic_step`), and the neighbour list is rebuilt
     /// when it may have missed a pair.
+    #[allow(clippy::too_many_arguments)]
     fn sweep(
         &mut self,
         pending_kick: Option<f64>,
         kick: f64,
         drift: bool,
         predict: Option<f64>,
+        kinetic: KineticAt,
+        kinetic_step: u64,
     ) -> Result<()> {
         let dt = self.params.dt;
         let map = match &self.boundary {
@@ -668,16 +850,16 @@ impl Simulation {
         let completing = self.incomplete;
         let w = &mut self.work;
         let mut none: Vec<Vec3> = Vec::new();
-        let (list, reference) = match &mut self.neighbors {
+        let (mirror_offsets, reference) = match &mut self.neighbors {
             Some(list) => {
-                let (list, reference) = list.split_reference();
-                (Some(list), if drift { reference } else { &mut none[..] })
+                let (offsets, reference) = list.split_reference();
+                (Some(offsets), if drift { reference } else { &mut none[..] })
             }
             None => (None, &mut none[..]),
         };
         let sweep = Sweep {
             dt,
-            completion: match (completing, list) {
+            completion: match (completing, mirror_offsets) {
                 (true, Some(mirror_offsets)) => Some(Completion {
                     mirror_offsets,
                     mirrors: &w.mirrors,
@@ -694,35 +876,78 @@ impl Simulation {
             map,
             rotation,
             predict,
+            kinetic,
         };
-        let max_d2 = sweep.run(
-            &mut w.position,
-            &mut w.velocity,
-            &mut w.angular_velocity,
-            &mut w.force,
-            &mut w.torque,
-            (&mut w.damping_velocity, &mut w.damping_angular_velocity),
-            &w.inv_mass,
-            &w.inv_inertia,
+        let report = sweep.run(SweepArrays {
+            position: &mut w.position,
+            velocity: &mut w.velocity,
+            angular_velocity: &mut w.angular_velocity,
+            force: &mut w.force,
+            torque: &mut w.torque,
+            damping: (&mut w.damping_velocity, &mut w.damping_angular_velocity),
+            mass: &w.mass,
+            inertia: &w.inertia,
+            inv_mass: &w.inv_mass,
+            inv_inertia: &w.inv_inertia,
             reference,
-        );
+        });
         self.incomplete = false;
+        if !report.forces_finite {
+            return Err(
+                self.unstable_state(self.step, "a force became non-finite", |p, i| {
+                    !(p.force[i].iter().chain(p.torque[i].iter())).all(|c| c.is_finite())
+                }),
+            );
+        }
+        if let Some(energy) = report.kinetic {
+            self.check_kinetic(energy, kinetic_step)?;
+        }
         if !drift {
             return Ok(());
+        }
+        self.slip_pending = true;
+        if !report.positions_finite {
+            // x + v Δt can overflow while the kinetic energy still fits in a float (light
+            // particles, a huge Δt), and a non-finite position would pass every later test.
+            return Err(
+                self.unstable_state(self.step, "a position became non-finite", |p, i| {
+                    !p.position[i].iter().all(|c| c.is_finite())
+                }),
+            );
         }
         if let (Some(m), Boundary::Periodic(b)) = (&map, &mut self.boundary) {
             b.advance(m)?;
         }
         if let Some(list) = &self.neighbors {
-            if list.needs_rebuild(max_d2, &self.boundary) {
+            if list.needs_rebuild(report.max_displacement2, &self.boundary) {
                 self.rebuild_neighbors()?;
             }
         }
         Ok(())
     }
 
+    /// An [`Error::Unstable`] at `step` naming (up to 8 of) the particles `bad` picks, after
+    /// bringing the caller-order state up to date.
+    fn unstable_state(
+        &mut self,
+        step: u64,
+        reason: &str,
+        bad: impl Fn(&Particles, usize) -> bool,
+    ) -> Error {
+        self.sync_out();
+        let p = &self.particles;
+        Error::Unstable {
+            step,
+            reason: reason.to_string(),
+            particles: (0..p.len()).filter(|&i| bad(p, i)).take(8).collect(),
+            suggested_dt: self.stability_limit().map(|l| l.suggested_dt()),
+        }
+    }
+
     /// Advances `n` steps in this simulation's thread pool. On [`Error::Unstable`] the state is
-    /// the one of the failing step.
+    /// the one of the failing step, except for the kinetic-energy guard, which sees a velocity
+    /// Verlet step's energy in the sweep that opens the next step (the state is then half a step
+    /// further).
     pub fn run(&mut self, n: u64) -> Result<()> {
         let pool = Arc::clone(&self.pool);
         let result = pool.install(|| self.run_steps(n));
@@ -749,14 +974,23 @@ impl Simulation {
                             }
                             self.compute_forces(false, true)?;
                         }
-                        self.sweep(pending.then_some(h), h, true, predicted.then_some(h))?;
-                        pending = false;
+                        let kinetic = if pending {
+                            KineticAt::AfterPendingKick
+                        } else {
+                            KineticAt::None
+                        };
+                        let previous = self.step.saturating_sub(1);
+                        // The sweep applies the pending kick whatever happens next.
+                        let closing = std::mem::take(&mut pending).then_some(h);
+                        self.sweep(closing, h, true, predicted.then_some(h), kinetic, previous)?;
                         self.compute_forces(last, true)?;
                         pending = true;
                     }
                     Integrator::SymplecticEuler => {
-                        self.compute_forces(false, true)?;
-                        self.sweep(None, dt, true, None)?;
+                        if !self.forces_valid {
+                            self.compute_forces(false, true)?;
+                        }
+                        self.sweep(None, dt, true, None, KineticAt::AfterKick, self.step)?;
                         self.forces_valid = false;
                     }
                 }
@@ -767,8 +1001,11 @@ impl Simulation {
         })();
         if pending {
             // The closing half kick (completing the forces first).
-            self.sweep(None, h, false, None)?;
-        } else if self.incomplete {
+            let done = self.step.saturating_sub(1);
+            let closed = self.sweep(None, h, false, None, KineticAt::AfterKick, done);
+            return result.and(closed);
+        }
+        if self.incomplete {
             self.complete_forces(self.bonds.is_empty());
         }
         result
@@ -833,6 +1070,7 @@ impl Simulation {
             neighbor_reference_h: reference_h,
             contacts: self.contacts.iter().map(|c| (c.i, c.j, c.force)).collect(),
             forces_valid: self.forces_valid,
+            slip_pending: self.slip_pending,
         }
     }
 
@@ -846,6 +1084,23 @@ impl Simulation {
         self.check_vectors("force", &s.force)?;
         self.check_vectors("torque", &s.torque)?;
         finite("time", s.time)?;
+        for (k, (_, _, xi)) in s.springs.iter().enumerate() {
+            if !xi.iter().all(|v| v.is_finite()) {
+                return Err(invalid(format!("springs[{k}]"), "must be finite"));
+            }
+        }
+        for (k, (_, _, pf)) in s.contacts.iter().enumerate() {
+            let vectors = [pf.force, pf.torque_i, pf.torque_j];
+            if !(vectors.iter().all(|v| v.iter().all(|c| c.is_finite()))
+                && pf.normal_force.is_finite()
+                && pf.overlap.is_finite())
+            {
+                return Err(invalid(
+                    format!("contacts[{k}]"),
+                    "must hold finite forces, torques and overlaps",
+                ));
+            }
+        }
         match (&mut self.boundary, s.h) {
             (Boundary::Periodic(b), Some(h)) => {
                 b.set_h(h)?;
@@ -863,7 +1118,13 @@ impl Simulation {
                     format!("has length {}, expected {n}", s.neighbor_reference.len()),
                 ));
             }
+            // A non-finite reference would never trigger a rebuild: contacts would be missed.
             self.check_vectors("neighbor_reference", &s.neighbor_reference)?;
+            if s.neighbor_reference_h
+                .is_some_and(|h| h.iter().any(|v| !v.is_finite()))
+            {
+                return Err(invalid("neighbor_reference_box", "must be finite"));
+            }
             let mut work = Workspace::new(&self.particles, predicted);
             work.position = s.neighbor_reference.clone();
             let pool = Arc::clone(&self.pool);
@@ -937,6 +1198,9 @@ impl Simulation {
         self.time = s.time;
         self.step = s.step;
         self.forces_valid = s.forces_valid;
+        self.slip_pending = s.slip_pending;
+        self.incomplete = false;
+        self.kinetic_guard.reset();
         self.sync_out();
         Ok(())
     }

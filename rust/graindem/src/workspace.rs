@@ -30,6 +30,7 @@ pub(crate) struct Workspace {
     pub damping_angular_velocity: Vec<Vec3>,
     pub radius: Vec<f64>,
     pub mass: Vec<f64>,
+    pub inertia: Vec<f64>,
     pub inv_mass: Vec<f64>,
     pub inv_inertia: Vec<f64>,
     pub material: Vec<u32>,
@@ -63,6 +64,7 @@ impl Workspace {
             },
             radius: p.radius.clone(),
             mass: p.mass.clone(),
+            inertia: p.inertia.clone(),
             inv_mass: p.inv_mass.clone(),
             inv_inertia: p.inv_inertia.clone(),
             material: p.material.clone(),
@@ -88,6 +90,7 @@ impl Workspace {
         permute(&mut self.damping_angular_velocity, source);
         permute(&mut self.radius, source);
         permute(&mut self.mass, source);
+        permute(&mut self.inertia, source);
         permute(&mut self.inv_mass, source);
         permute(&mut self.inv_inertia, source);
         permute(&mut self.material, source);
