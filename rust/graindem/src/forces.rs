@@ -34,6 +34,8 @@ pub struct ForceInputs<'a> {
     /// Velocities the dashpots see when the integrator predicts them (`None`: `velocity`).
     pub damping: Option<(&'a [Vec3], &'a [Vec3])>,
     pub radius: &'a [f64],
+    /// 1/r of each particle.
+    pub inv_radius: &'a [f64],
     pub material: &'a [u32],
     /// Particle id of each internal index.
     pub ids: &'a [u32],
@@ -94,23 +96,55 @@ pub struct ContactRecord {
     pub spring: Vec3,
 }
 
-/// The mirror slots: force and torque on the second particle of each pair.
+/// The mirror slots: force and, with friction, torque on the second particle of each pair,
+/// side by side (`stride` vectors per slot) so that a slot is one cache line to write and read.
 #[derive(Debug, Clone, Default)]
 pub struct Mirrors {
-    pub force: Vec<Vec3>,
-    /// Empty when the law has no friction.
-    pub torque: Vec<Vec3>,
+    data: Vec<Vec3>,
+    stride: usize,
 }
 
 impl Mirrors {
     /// Sizes the slots for `list` (torques only `with_torque`).
     pub fn resize(&mut self, list: &NeighborList, with_torque: bool) {
-        let n = list.entries().len();
-        self.force.clear();
-        self.force.resize(n, Vec3::zeros());
-        self.torque.clear();
-        if with_torque {
-            self.torque.resize(n, Vec3::zeros());
+        self.stride = if with_torque { 2 } else { 1 };
+        self.data.clear();
+        self.data
+            .resize(list.entries().len() * self.stride, Vec3::zeros());
+    }
+
+    /// Number of slots.
+    pub fn len(&self) -> usize {
+        self.data.len().checked_div(self.stride).unwrap_or(0)
+    }
+
+    /// True without slots.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether the slots hold torques.
+    pub fn with_torque(&self) -> bool {
+        self.stride == 2
+    }
+
+    /// Adds slots `a..b` to `f` (and their torques to `t` when they hold them), in order.
+    #[inline(always)]
+    pub fn add_range(&self, a: usize, b: usize, f: &mut Vec3, t: &mut Vec3) {
+        if self.stride == 2 {
+            let (mut fs, mut ts) = (*f, *t);
+            for pair in self.data[2 * a..2 * b].chunks_exact(2) {
+                fs += pair[0];
+                ts += pair[1];
+            }
+            *f = fs;
+            *t = ts;
+        } else {
+            let mut fs = *f;
+            for m in &self.data[a..b] {
+                fs += m;
+            }
+            *f = fs;
         }
     }
 }
@@ -119,29 +153,37 @@ impl Mirrors {
 #[derive(Clone, Copy)]
 struct SlotWriter {
     ptr: *mut Vec3,
-    len: usize,
+    slots: usize,
+    stride: usize,
 }
 
 // SAFETY: the writer is only used by `pair_pass`, where every slot index occurs in exactly one
-// entry of the neighbour list (checked by `neighbor::tests`), so no two threads write the same
+// entry of the neighbour list (an invariant of `NeighborList`), so no two threads write the same
 // element and no element is read during the pass.
 unsafe impl Send for SlotWriter {}
 unsafe impl Sync for SlotWriter {}
 
 impl SlotWriter {
-    fn new(v: &mut [Vec3]) -> Self {
+    fn new(m: &mut Mirrors) -> Self {
         SlotWriter {
-            ptr: v.as_mut_ptr(),
-            len: v.len(),
+            ptr: m.data.as_mut_ptr(),
+            slots: m.len(),
+            stride: m.stride,
         }
     }
 
+    /// Writes the force (and, with a stride of 2, the torque) of slot `at`.
     #[inline(always)]
-    fn write(self, at: usize, value: Vec3) {
-        debug_assert!(at < self.len);
-        // SAFETY: in bounds, since slots come from the neighbour list whose slot count is this
-        // length (checked at the top of `pair_pass`); exclusive by the invariant on the type.
-        unsafe { self.ptr.add(at).write(value) }
+    fn write(self, at: usize, force: Vec3, torque: Vec3) {
+        debug_assert!(at < self.slots);
+        // SAFETY: in bounds, since slots come from the neighbour list whose slot count is
+        // `slots` (checked at the top of `pair_pass`); exclusive by the invariant on the type.
+        unsafe {
+            self.ptr.add(at * self.stride).write(force);
+            if self.stride == 2 {
+                self.ptr.add(at * 2 + 1).write(torque);
+            }
+        }
     }
 }
 
@@ -213,6 +255,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         inp.velocity.len(),
         inp.angular_velocity.len(),
         inp.radius.len(),
+        inp.inv_radius.len(),
         inp.material.len(),
         inp.ids.len(),
         torque.len(),
@@ -221,9 +264,10 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     if let Some((dv, dw)) = inp.damping {
         assert!(dv.len() == n && dw.len() == n);
     }
-    assert_eq!(mirrors.force.len(), pairs);
+    assert_eq!(mirrors.len(), pairs);
+    assert_eq!(mirrors.with_torque(), T::ACTIVE);
     if T::ACTIVE {
-        assert!(springs.len() == pairs && mirrors.torque.len() == pairs);
+        assert_eq!(springs.len(), pairs);
     }
     let chunks = n.div_ceil(CHUNK);
     let bounds = |c: usize| (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -238,8 +282,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     } else {
         (0..chunks).map(|_| <&mut [Vec3]>::default()).collect()
     };
-    let slot_force = SlotWriter::new(&mut mirrors.force);
-    let slot_torque = SlotWriter::new(&mut mirrors.torque);
+    let slots = SlotWriter::new(mirrors);
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         let (lo, _) = bounds(c);
@@ -262,7 +305,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 xk,
                 fk,
                 tk,
-                (slot_force, slot_torque),
+                slots,
                 record.then_some(&mut rec),
             );
             summary = summary.merge(w);
@@ -300,7 +343,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     springs: &mut [Vec3],
     f: &mut Vec3,
     t: &mut Vec3,
-    (slot_force, slot_torque): (SlotWriter, SlotWriter),
+    slots: SlotWriter,
     mut record: Option<&mut Vec<ContactRecord>>,
 ) -> PassSummary {
     let mut fs = Vec3::zeros();
@@ -308,6 +351,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let mut worst: f64 = 0.0;
     let xa = inp.position[a];
     let ra = inp.radius[a];
+    let inv_ra = inp.inv_radius[a];
     let va = inp.velocity[a];
     let wa = inp.angular_velocity[a];
     let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
@@ -322,15 +366,14 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         let Some(g) = ContactGeometry::new(branch, ra, rb) else {
             if T::ACTIVE {
                 springs[m] = Vec3::zeros();
-                slot_torque.write(slot, Vec3::zeros());
             }
-            slot_force.write(slot, Vec3::zeros());
+            slots.write(slot, Vec3::zeros(), Vec3::zeros());
             if branch.norm_squared() == 0.0 {
                 // Coincident centres have no normal, hence no force, but they overlap by
                 // r_a + r_b: recording that lets the overlap limit stop the run instead of
                 // passing silently.
                 let overlap = ra + rb;
-                worst = worst.max(overlap / ra.min(rb));
+                worst = worst.max(overlap * inv_ra.max(at(inp.inv_radius, b)));
                 if let Some(rec) = record.as_deref_mut() {
                     rec.push(ContactRecord {
                         i: inp.ids[a],
@@ -393,11 +436,11 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             let arm = n.cross(&u.force);
             torque_a = -arm * ra;
             torque_b = -arm * rb;
-            slot_torque.write(slot, torque_b);
         }
-        slot_force.write(slot, -force);
-        // overlap / min(r_a, r_b) is exactly the larger of overlap/r_a and overlap/r_b.
-        worst = worst.max(g.overlap / ra.min(rb));
+        slots.write(slot, -force, torque_b);
+        // The overlap relative to the smaller radius (a product with 1/r: this only feeds the
+        // overlap limit).
+        worst = worst.max(g.overlap * inv_ra.max(at(inp.inv_radius, b)));
         fs += force;
         ts += torque_a;
         if let Some(rec) = record.as_deref_mut() {
@@ -425,7 +468,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     PassSummary { worst, finite }
 }
 
-/// Adds every particle's mirror slots to its force (and torque `with_torque`), then `body`
+/// Adds every particle's mirror slots to its force (and torque, with friction), then `body`
 /// forces if given. The integrator's sweep does the same on the fly (`integrate::Completion`);
 /// this is for evaluations that are not followed by one.
 pub fn complete(
@@ -433,7 +476,6 @@ pub fn complete(
     mirrors: &Mirrors,
     force: &mut [Vec3],
     torque: &mut [Vec3],
-    with_torque: bool,
     body: Option<&BodyForces<'_>>,
 ) {
     let one = |k: usize, f: &mut Vec3, t: &mut Vec3| {
@@ -441,18 +483,7 @@ pub fn complete(
             list.mirror_offsets()[k] as usize,
             list.mirror_offsets()[k + 1] as usize,
         );
-        let mut fs = *f;
-        for m in &mirrors.force[s..e] {
-            fs += m;
-        }
-        *f = fs;
-        if with_torque {
-            let mut ts = *t;
-            for m in &mirrors.torque[s..e] {
-                ts += m;
-            }
-            *t = ts;
-        }
+        mirrors.add_range(s, e, f, t);
         if let Some(b) = body {
             b.apply(k, f, t);
         }

@@ -75,7 +75,6 @@ pub(crate) struct Completion<'a> {
     /// `NeighborList::mirror_offsets`.
     pub mirror_offsets: &'a [u32],
     pub mirrors: &'a Mirrors,
-    pub with_torque: bool,
     /// Gravity g and background damping γ_b, γ_r (f += m g − γ_b v, T −= γ_r ω, with the dashpot
     /// velocities), or `None`.
     pub body: Option<(Vec3, f64, f64)>,
@@ -208,18 +207,7 @@ impl Sweep<'_> {
                             c.mirror_offsets[k] as usize,
                             c.mirror_offsets[k + 1] as usize,
                         );
-                        let mut fs = f[m];
-                        for add in &c.mirrors.force[a..b] {
-                            fs += add;
-                        }
-                        f[m] = fs;
-                        if c.with_torque {
-                            let mut ts = t[m];
-                            for add in &c.mirrors.torque[a..b] {
-                                ts += add;
-                            }
-                            t[m] = ts;
-                        }
+                        c.mirrors.add_range(a, b, &mut f[m], &mut t[m]);
                         if let Some((g, gamma, gamma_r)) = c.body {
                             let (vd, wd) = match (c.predicted, dv.as_deref(), dw.as_deref()) {
                                 (true, Some(dv), Some(dw)) => (dv[m], dw[m]),

@@ -575,6 +575,7 @@ impl Simulation {
                         w.damping_angular_velocity.as_slice(),
                     )),
                     radius: &w.radius,
+                    inv_radius: &w.inv_radius,
                     material: &w.material,
                     ids: &w.ids,
                     table: &self.table,
@@ -677,20 +678,12 @@ impl Simulation {
         let Some(list) = self.neighbors.as_ref() else {
             return;
         };
-        let rotation = self.rotation();
         let mut force = std::mem::take(&mut self.work.force);
         let mut torque = std::mem::take(&mut self.work.torque);
         {
             let body = self.body_forces();
             let body = (with_body && body.active()).then_some(&body);
-            complete(
-                list,
-                &self.work.mirrors,
-                &mut force,
-                &mut torque,
-                rotation,
-                body,
-            );
+            complete(list, &self.work.mirrors, &mut force, &mut torque, body);
         }
         self.work.force = force;
         self.work.torque = torque;
@@ -863,7 +856,6 @@ impl Simulation {
                 (true, Some(mirror_offsets)) => Some(Completion {
                     mirror_offsets,
                     mirrors: &w.mirrors,
-                    with_torque: rotation,
                     body,
                     mass: &w.mass,
                     predicted,
