@@ -63,7 +63,7 @@ def main() -> None:
             t0 = time.perf_counter()
             sim.run(args.steps)
             seconds[key].append(time.perf_counter() - t0)
-            print(f"  {key[0]:52s} {key[1]} thread(s): "
+            print(f"  {key[0][0]:52s} {key[1]} thread(s): "
                   f"{p.n * args.steps / seconds[key][-1] / 1e6:6.2f} M particle-steps/s",
                   flush=True)
     ref = {th: report.Timing(p.n, args.steps, tuple(seconds[(VARIANTS[0], th)])).median

@@ -20,7 +20,7 @@ use crate::contact::geometry::ContactGeometry;
 use crate::contact::tangential::{self, TangentialLaw};
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
 use crate::math::{Mat3, Vec3};
-use crate::neighbor::{NeighborList, ZERO_IMAGE};
+use crate::neighbor::{NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 
 /// Particles per parallel task.
 const CHUNK: usize = 64;
@@ -110,7 +110,7 @@ impl Mirrors {
         self.stride = if with_torque { 2 } else { 1 };
         self.data.clear();
         self.data
-            .resize(list.entries().len() * self.stride, Vec3::zeros());
+            .resize(list.slot_count() * self.stride, Vec3::zeros());
     }
 
     /// Number of slots.
@@ -264,13 +264,13 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     if let Some((dv, dw)) = inp.damping {
         assert!(dv.len() == n && dw.len() == n);
     }
-    assert_eq!(mirrors.len(), pairs);
+    assert_eq!(mirrors.len(), list.slot_count());
     assert_eq!(mirrors.with_torque(), T::ACTIVE);
     if T::ACTIVE {
         assert_eq!(springs.len(), pairs);
     }
-    let chunks = n.div_ceil(CHUNK);
-    let bounds = |c: usize| (c * CHUNK, ((c + 1) * CHUNK).min(n));
+    let chunks = n.div_ceil(BLOCK);
+    let bounds = |c: usize| (c * BLOCK, ((c + 1) * BLOCK).min(n));
     let spring_pieces: Vec<&mut [Vec3]> = if T::ACTIVE {
         split_lengths(
             springs,
@@ -289,22 +289,25 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         let mut rec = Vec::new();
         let mut summary = CLEAN;
         let mut at = 0;
-        for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
-            let k = lo + m;
-            let len = list.of(k).len();
+        f.iter_mut().for_each(|x| *x = Vec3::zeros());
+        if T::ACTIVE {
+            t.iter_mut().for_each(|x| *x = Vec3::zeros());
+        }
+        for m in 0..f.len() {
+            let len = list.of(lo + m).len();
             let xk = if T::ACTIVE {
                 &mut xi[at..at + len]
             } else {
                 &mut []
             };
             at += len;
+            let block = Block { lo, f, t };
             let w = own_pairs::<N, T, PREDICTED>(
                 inp,
                 list,
-                k,
+                m,
                 xk,
-                fk,
-                tk,
+                block,
                 slots,
                 record.then_some(&mut rec),
             );
@@ -313,8 +316,8 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         (summary, rec)
     };
     let (summary, mut records) = force
-        .par_chunks_mut(CHUNK)
-        .zip(torque.par_chunks_mut(CHUNK))
+        .par_chunks_mut(BLOCK)
+        .zip(torque.par_chunks_mut(BLOCK))
         .zip(spring_pieces.into_par_iter())
         .enumerate()
         .map(run)
@@ -331,21 +334,29 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     (summary, records)
 }
 
-/// Evaluates the own pairs of internal particle `a` into `f`, `t` and the partners' mirror
-/// slots; returns the largest overlap relative to the radius of either partner and whether the
-/// sums are finite.
+/// The forces and torques of one block of particles, `lo..lo + f.len()` in internal order.
+struct Block<'s> {
+    lo: usize,
+    f: &'s mut [Vec3],
+    t: &'s mut [Vec3],
+}
+
+/// Evaluates the own pairs of the particle at `m` in `block`: their sum goes to its force and
+/// torque, the opposite force and the partner's torque to the partner itself when it lies in
+/// the same block, or to its mirror slot; returns the largest overlap relative to the radius of
+/// either partner and whether the own sums are finite.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
-    a: usize,
+    m: usize,
     springs: &mut [Vec3],
-    f: &mut Vec3,
-    t: &mut Vec3,
+    block: Block<'_>,
     slots: SlotWriter,
     mut record: Option<&mut Vec<ContactRecord>>,
 ) -> PassSummary {
+    let a = block.lo + m;
     let mut fs = Vec3::zeros();
     let mut ts = Vec3::zeros();
     let mut worst: f64 = 0.0;
@@ -355,9 +366,9 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let va = inp.velocity[a];
     let wa = inp.angular_velocity[a];
     let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
-    for (m, e) in list.of(a).iter().enumerate() {
+    let Block { lo, f, t } = block;
+    for (q, e) in list.of(a).iter().enumerate() {
         let b = e.j as usize;
-        let slot = e.slot as usize;
         let mut branch = xa - at(inp.position, b);
         if e.image() != ZERO_IMAGE {
             branch += at(&inp.images[..], e.image() as usize);
@@ -365,9 +376,11 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         let rb = at(inp.radius, b);
         let Some(g) = ContactGeometry::new(branch, ra, rb) else {
             if T::ACTIVE {
-                springs[m] = Vec3::zeros();
+                springs[q] = Vec3::zeros();
             }
-            slots.write(slot, Vec3::zeros(), Vec3::zeros());
+            if e.slot != INTRA {
+                slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
+            }
             if branch.norm_squared() == 0.0 {
                 // Coincident centres have no normal, hence no force, but they overlap by
                 // r_a + r_b: recording that lets the overlap limit stop the run instead of
@@ -423,7 +436,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             };
             let kt = T::stiffness(params, g.overlap, g.d_eff);
             let u = tangential::update(
-                &mut springs[m],
+                &mut springs[q],
                 &n,
                 &v_slip,
                 &v_td,
@@ -437,7 +450,14 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             torque_a = -arm * ra;
             torque_b = -arm * rb;
         }
-        slots.write(slot, -force, torque_b);
+        if e.slot == INTRA {
+            f[b - lo] -= force;
+            if T::ACTIVE {
+                t[b - lo] += torque_b;
+            }
+        } else {
+            slots.write(e.slot as usize, -force, torque_b);
+        }
         // The overlap relative to the smaller radius (a product with 1/r: this only feeds the
         // overlap limit).
         worst = worst.max(g.overlap * inv_ra.max(at(inp.inv_radius, b)));
@@ -455,14 +475,14 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                     normal_force: f_n,
                     overlap: g.overlap,
                 },
-                spring: if T::ACTIVE { springs[m] } else { Vec3::zeros() },
+                spring: if T::ACTIVE { springs[q] } else { Vec3::zeros() },
             });
         }
     }
-    *f = fs;
+    f[m] += fs;
     let mut finite = fs.iter().all(|v| v.is_finite());
     if T::ACTIVE {
-        *t = ts;
+        t[m] += ts;
         finite &= ts.iter().all(|v| v.is_finite());
     }
     PassSummary { worst, finite }

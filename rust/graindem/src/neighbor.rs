@@ -36,6 +36,14 @@ const BRUTE_FORCE_BELOW: usize = 64;
 /// Index of the zero image in [`image_index`] (images are −1, 0 or 1 per axis).
 pub const ZERO_IMAGE: u32 = 13;
 
+/// Particles per block of the internal order. A pair whose two particles lie in the same block
+/// is evaluated and summed entirely by that block's task; only pairs between blocks go through
+/// a mirror slot. Fixed, so that the summation order does not depend on the number of threads.
+pub const BLOCK: usize = 512;
+
+/// The slot of a pair inside one block (it has no mirror slot).
+pub const INTRA: u32 = u32::MAX;
+
 /// The 27 images (n_x, n_y, n_z) ∈ {−1, 0, 1}³, indexed by [`image_index`].
 pub fn image_index(image: [i32; 3]) -> u32 {
     ((image[0] + 1) + 3 * (image[1] + 1) + 9 * (image[2] + 1)) as u32
@@ -53,7 +61,8 @@ pub fn image_of(index: u32) -> [i32; 3] {
 pub struct Entry {
     pub j: u32,
     image: u32,
-    /// Index of the mirror slot (in `NeighborList::mirror_offsets` numbering).
+    /// Index of the mirror slot (in `NeighborList::mirror_offsets` numbering), or [`INTRA`]
+    /// when a and b lie in the same [`BLOCK`].
     pub slot: u32,
 }
 
@@ -258,17 +267,19 @@ pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, source: &[u32]) {
 /// The pair lists in compressed rows over the internal order.
 ///
 /// Invariants, established by [`NeighborList::build`] (the only writer) and relied upon by the
-/// force pass: with n particles, `offsets` and `mirror_offsets` have n + 1 non-decreasing
-/// entries from 0 to `entries.len()`; every entry's partner is below n, its image below 27, and
-/// its slot below `entries.len()`, each slot occurring exactly once.
+/// force pass: with n particles, `offsets` has n + 1 non-decreasing entries from 0 to
+/// `entries.len()` and `mirror_offsets` n + 1 from 0 to the number of slots; every entry's
+/// partner is below n and its image below 27; an entry whose partner is in the same [`BLOCK`]
+/// has the slot [`INTRA`], every other one a slot below the number of slots, each slot occurring
+/// exactly once.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     /// Particle k's pairs (those whose partner has a larger id) are
     /// `entries[offsets[k]..offsets[k+1]]`, sorted by partner id.
     offsets: Vec<u32>,
     entries: Vec<Entry>,
-    /// Particle k's mirror slots (one per pair whose partner has a smaller id) are
-    /// `mirror_offsets[k]..mirror_offsets[k+1]`, in the order of the partners' ids.
+    /// Particle k's mirror slots (one per pair with a partner of smaller id in another block)
+    /// are `mirror_offsets[k]..mirror_offsets[k+1]`, in the order of the partners' ids.
     mirror_offsets: Vec<u32>,
     skin: f64,
     range: f64,
@@ -329,6 +340,11 @@ impl NeighborList {
     /// Row starts of the mirror slots (n + 1 entries).
     pub fn mirror_offsets(&self) -> &[u32] {
         &self.mirror_offsets
+    }
+
+    /// Number of mirror slots.
+    pub fn slot_count(&self) -> usize {
+        self.mirror_offsets.last().map_or(0, |&m| m as usize)
     }
 
     /// Number of candidate pairs.
@@ -412,12 +428,24 @@ impl NeighborList {
             }
             all.extend_from_slice(&out);
         }
-        // Split each row: partners with smaller ids come first (they are the mirror slots).
+        // Split each row: partners with smaller ids come first; those in another block are the
+        // mirror slots.
+        let block = |k: usize| k / BLOCK;
         let lower: Vec<usize> = (0..n)
             .into_par_iter()
             .map(|k| {
                 let row = &all[all_offsets[k]..all_offsets[k + 1]];
                 row.partition_point(|e| ids[e.0 as usize] < ids[k])
+            })
+            .collect();
+        let lower_row = |k: usize| &all[all_offsets[k]..all_offsets[k] + lower[k]];
+        let cross: Vec<usize> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                lower_row(k)
+                    .iter()
+                    .filter(|e| block(e.0 as usize) != block(k))
+                    .count()
             })
             .collect();
         self.mirror_offsets.clear();
@@ -429,7 +457,7 @@ impl NeighborList {
         for k in 0..n {
             let row = all_offsets[k + 1] - all_offsets[k];
             let m = *self.mirror_offsets.last().expect("starts with 0");
-            self.mirror_offsets.push(m + lower[k] as u32);
+            self.mirror_offsets.push(m + cross[k] as u32);
             let o = *self.offsets.last().expect("starts with 0");
             self.offsets.push(o + (row - lower[k]) as u32);
         }
@@ -440,16 +468,21 @@ impl NeighborList {
                 let row = &all[all_offsets[k] + lower[k]..all_offsets[k + 1]];
                 row.iter()
                     .map(|&(j, image)| {
-                        let jr = &all
-                            [all_offsets[j as usize]..all_offsets[j as usize] + lower[j as usize]];
-                        let at = jr
-                            .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
-                            .expect("the test is symmetric, so the partner lists k");
-                        Entry {
-                            j,
-                            image,
-                            slot: mirror_offsets[j as usize] + at as u32,
-                        }
+                        let j_ = j as usize;
+                        let slot = if block(j_) == block(k) {
+                            INTRA
+                        } else {
+                            let jr = lower_row(j_);
+                            let at = jr
+                                .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
+                                .expect("the test is symmetric, so the partner lists k");
+                            let before = jr[..at]
+                                .iter()
+                                .filter(|e| block(e.0 as usize) != block(j_))
+                                .count();
+                            mirror_offsets[j_] + before as u32
+                        };
+                        Entry { j, image, slot }
                     })
                     .collect()
             })
@@ -663,22 +696,29 @@ mod tests {
     }
 
     #[test]
-    fn every_mirror_slot_belongs_to_one_pair_in_partner_id_order() {
-        let n = 500;
+    fn every_mirror_slot_belongs_to_one_pair_between_blocks_in_partner_id_order() {
+        let n = 1500;
         let (pos, rad, b) = scene(n, 3);
         let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
-        let mut owner = vec![u32::MAX; list.entries.len()];
+        let mut owner = vec![u32::MAX; list.slot_count()];
+        let mut intra = 0;
         for k in 0..n {
             let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
             assert!(partners.windows(2).all(|w| w[0] < w[1]));
             for e in list.of(k) {
                 let j = e.j as usize;
+                if j / BLOCK == k / BLOCK {
+                    assert_eq!(e.slot, INTRA);
+                    intra += 1;
+                    continue;
+                }
                 let slots = list.mirror_offsets[j]..list.mirror_offsets[j + 1];
                 assert!(slots.contains(&e.slot));
                 assert_eq!(owner[e.slot as usize], u32::MAX, "slot written twice");
                 owner[e.slot as usize] = ids[k];
             }
         }
+        assert!(intra > 0 && !owner.is_empty());
         assert!(owner.iter().all(|&o| o != u32::MAX));
         for j in 0..n {
             let (s, e) = (

@@ -1,9 +1,11 @@
 //! Parallelism must not change what the engine computes, only who computes it.
 //!
-//! Every pair is evaluated once into a buffer and every particle sums its pairs in the fixed
-//! (i, j) order of the neighbour list, so the floating-point operations — and hence the bits —
-//! are the same for any number of rayon threads. This runs a random, frictional, damped,
-//! sheared periodic scene of 1000 spheres for 500 steps in pools of 1, 2 and 3 threads and
+//! Every pair is evaluated once, in fixed blocks of the spatially sorted order, and every
+//! particle sums its contributions in an order fixed by the neighbour list (its block's pairs in
+//! list order, then its mirror slots by partner id), so the floating-point operations — and
+//! hence the bits — are the same for any number of rayon threads. This runs a random,
+//! frictional, damped, sheared periodic scene of 1000 spheres (two blocks) for 500 steps in
+//! pools of 1, 2 and 3 threads and
 //! compares positions, velocities, angular velocities, forces, torques and tangential springs
 //! bit for bit, for the linear law (both Verlet variants) and for Hertz with Mindlin friction.
 
