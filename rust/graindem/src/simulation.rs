@@ -329,10 +329,10 @@ impl Simulation {
     /// An affine jump x ← M x moves contact i relative to j by Δl = (M − I) l: a sticking
     /// spring takes up its tangential part, ξ += Δl − (Δl·n′) n′ with n′ the new normal, exactly
     /// as a strain applied over many steps through the velocity gradient would load it. The
-    /// Coulomb cap applies at the next force evaluation. The contacts are those of the last
-    /// force evaluation, when it is current.
+    /// Coulomb cap applies at the next force evaluation. The contacts are those recorded by the
+    /// last force evaluation since the last neighbour build.
     fn load_springs_affinely(&mut self, old_box: &PeriodicBox, map: &Mat3) {
-        if !self.rotation() || !self.forces_valid {
+        if !self.rotation() {
             return;
         }
         let Some(list) = &self.neighbors else { return };
@@ -544,6 +544,8 @@ impl Simulation {
             }
             let list = self.neighbors.as_ref().expect("built above");
             self.work.mirrors.resize(list, model.has_friction());
+            // The recorded contacts belong to the old list; the next evaluation records anew.
+            self.contacts.clear();
             Ok(())
         })
     }
