@@ -137,7 +137,7 @@ def main() -> None:
     args = ap.parse_args()
     if lammps_deck.lammps_executable() is None:
         sys.exit("LAMMPS (lmp) is not installed")
-    machine = report.machine()
+    machine = f"{report.machine()}. {report.ceiling_note()}"
     print(machine, flush=True)
     rows, statics = [], []
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,12 +4,14 @@ section of ``BENCHMARKS.md`` (between ``<!-- name:begin -->`` and ``<!-- name:en
 from __future__ import annotations
 
 import datetime
+import multiprocessing
 import os
 import platform
 import re
 import shlex
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +35,40 @@ def machine() -> str:
     except OSError:
         load = ["?"]
     return f"{model}, {cores} cores; load average at start {' '.join(load)}"
+
+
+def _spin(n: int) -> float:
+    """A pure arithmetic loop (no memory traffic): the work of one core."""
+    x = 1.0
+    for _ in range(n):
+        x = x * 0.999999 + 1e-7
+    return x
+
+
+def _timed_spin(n: int) -> float:
+    t0 = time.perf_counter()
+    _spin(n)
+    return time.perf_counter() - t0
+
+
+def core_ceiling(n: int = 4_000_000) -> float:
+    """Throughput of two processes running an arithmetic loop at once, relative to one.
+
+    2.0 on two free cores. On a virtual machine whose two cores share physical cores with other
+    work this falls below 2: it bounds the 1 → 2 thread speed-up any code can show in that run.
+    """
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        pool.map(_timed_spin, [n // 10, n // 10])  # start-up
+        single = min(pool.apply(_timed_spin, (n,)) for _ in range(2))
+        double = min(max(pool.map(_timed_spin, [n, n])) for _ in range(2))
+    return 2.0 * single / double
+
+
+def ceiling_note() -> str:
+    """One sentence with the measured two-core ceiling, for the machine line of a section."""
+    c = core_ceiling()
+    return (f"Two-core ceiling measured at start: {c:.2f}× (an arithmetic loop in two processes "
+            "at once against one; 2.00 on two free cores)")
 
 
 def command() -> str:
