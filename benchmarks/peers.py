@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -126,6 +127,20 @@ def ratios(rows) -> str:
     return "\n".join(out)
 
 
+def install_lammps() -> None:
+    """Installs LAMMPS and Open MPI from the Debian packages (``apt-get``), or exits saying why."""
+    print("LAMMPS (lmp) is absent: installing the Debian packages lammps and openmpi-bin",
+          flush=True)
+    for cmd in (["apt-get", "update", "-qq"],
+                ["apt-get", "install", "-y", "-qq", "lammps", "openmpi-bin"]):
+        try:
+            subprocess.run(cmd, check=True)
+        except (OSError, subprocess.CalledProcessError) as e:
+            sys.exit(f"LAMMPS could not be installed ({' '.join(cmd)}: {e})")
+    if lammps_deck.lammps_executable() is None:
+        sys.exit("LAMMPS was installed but `lmp` is still not on PATH")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--reps", type=int, default=3)
@@ -136,7 +151,7 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
     args = ap.parse_args()
     if lammps_deck.lammps_executable() is None:
-        sys.exit("LAMMPS (lmp) is not installed")
+        install_lammps()
     machine = f"{report.machine()}. {report.ceiling_note()}"
     print(machine, flush=True)
     rows, statics = [], []
