@@ -3,10 +3,25 @@
 //! S-linear contact law. For profiling without Python:
 //!
 //! ```text
-//! cargo run --release --example step_bench -- packing.bin hertz|linear threads steps
+//! cargo run --release --example step_bench -- packing.bin hertz|linear threads steps [runs]
 //! ```
+//!
+//! After the set-up (printed with its duration, so that a profiler can attach to the process
+//! from then on) it times `runs` runs of `steps` steps each and prints, per run, the wall time
+//! and the CPU time of the process (all threads) per particle-step. On a shared machine the CPU
+//! time is the steadier of the two.
 
 use std::time::Instant;
+
+/// CPU time (user + system, all threads) of this process in seconds, from `/proc/self/stat`.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").expect("procfs");
+    // Fields after the command name (which is in parentheses): utime and stime are 14 and 15.
+    let rest = &stat[stat.rfind(')').expect("command name") + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f[11].parse::<f64>().expect("utime") + f[12].parse::<f64>().expect("stime");
+    ticks / 100.0
+}
 
 use graindem::contact::{
     Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
@@ -24,8 +39,8 @@ fn read_f64s(bytes: &[u8]) -> Vec<f64> {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if args.len() != 5 {
-        eprintln!("usage: step_bench packing.bin hertz|linear threads steps");
+    if args.len() != 5 && args.len() != 6 {
+        eprintln!("usage: step_bench packing.bin hertz|linear threads steps [runs]");
         std::process::exit(2);
     }
     let bytes = std::fs::read(&args[1]).expect("readable packing file");
@@ -40,6 +55,8 @@ fn main() {
     let hertz = args[2] == "hertz";
     let threads: usize = args[3].parse().expect("thread count");
     let steps: u64 = args[4].parse().expect("step count");
+    let runs: u32 = args.get(5).map_or(1, |r| r.parse().expect("run count"));
+    let t_setup = Instant::now();
     let mass = radius
         .iter()
         .map(|r| 2540.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
@@ -95,16 +112,24 @@ fn main() {
     )
     .expect("valid scene");
     sim.ensure_forces().expect("stable");
-    let t0 = Instant::now();
-    sim.run(steps).expect("stable run");
-    let s = t0.elapsed().as_secs_f64();
     println!(
-        "{} N = {n}, {threads} thread(s): {:.2} M particle-steps/s, {:.1} ns per particle-step, \
-         {} builds, {} contacts",
-        args[2],
-        n as f64 * steps as f64 / s / 1e6,
-        s / (n as f64 * steps as f64) * 1e9 * threads as f64,
-        sim.neighbor_builds(),
-        sim.contact_records().len()
+        "set-up of N = {n} done in {:.1} s (pid {})",
+        t_setup.elapsed().as_secs_f64(),
+        std::process::id()
     );
+    let per = 1e9 / (n as f64 * steps as f64);
+    for _ in 0..runs {
+        let (t0, c0) = (Instant::now(), cpu_seconds());
+        sim.run(steps).expect("stable run");
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+        println!(
+            "{} N = {n}, {threads} thread(s), {steps} steps: {:.1} ns per particle-step (wall), \
+             {:.1} ns CPU, {} builds, {} contacts",
+            args[2],
+            wall * per,
+            cpu * per,
+            sim.neighbor_builds(),
+            sim.contact_records().len()
+        );
+    }
 }
