@@ -285,8 +285,8 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let slots = SlotWriter::new(mirrors);
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
     let run = |(c, ((f, t), xi)): Piece<'_>| {
-        let (lo, _) = bounds(c);
-        let mut rec = Vec::new();
+        let (lo, hi) = bounds(c);
+        let mut rec = BlockRecords::new(record, (list.offsets()[hi] - list.offsets()[lo]) as usize);
         let mut summary = CLEAN;
         let mut at = 0;
         f.iter_mut().for_each(|x| *x = Vec3::zeros());
@@ -309,29 +309,104 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 xk,
                 block,
                 slots,
-                record.then_some(&mut rec),
+                record.then_some(&mut rec.records),
             );
+            rec.close_particle();
             summary = summary.merge(w);
         }
         (summary, rec)
     };
-    let (summary, mut records) = force
+    let blocks: Vec<(PassSummary, BlockRecords)> = force
         .par_chunks_mut(BLOCK)
         .zip(torque.par_chunks_mut(BLOCK))
         .zip(spring_pieces.into_par_iter())
         .enumerate()
         .map(run)
-        .reduce(
-            || (CLEAN, Vec::new()),
-            |(sa, mut ra), (sb, rb)| {
-                ra.extend(rb);
-                (sa.merge(sb), ra)
-            },
-        );
-    if record {
-        records.par_sort_unstable_by_key(|r| (r.i, r.j));
-    }
+        .collect();
+    let summary = blocks.iter().fold(CLEAN, |s, b| s.merge(b.0));
+    let records = if record {
+        in_id_order(&blocks, inp.ids)
+    } else {
+        Vec::new()
+    };
     (summary, records)
+}
+
+/// The contacts one block recorded: particle by particle in internal order, each particle's in
+/// the order of its partners' ids.
+struct BlockRecords {
+    records: Vec<ContactRecord>,
+    /// `records[starts[m]..starts[m + 1]]` are the records of the block's particle m.
+    starts: Vec<usize>,
+}
+
+impl BlockRecords {
+    /// Room for `pairs` records when recording (a block records at most one per pair).
+    fn new(record: bool, pairs: usize) -> Self {
+        if !record {
+            return BlockRecords {
+                records: Vec::new(),
+                starts: Vec::new(),
+            };
+        }
+        BlockRecords {
+            records: Vec::with_capacity(pairs),
+            starts: vec![0],
+        }
+    }
+
+    /// Ends the records of the particle just evaluated.
+    fn close_particle(&mut self) {
+        if !self.starts.is_empty() {
+            self.starts.push(self.records.len());
+        }
+    }
+
+    fn of(&self, m: usize) -> &[ContactRecord] {
+        &self.records[self.starts[m]..self.starts[m + 1]]
+    }
+}
+
+/// All recorded contacts sorted by (i, j): particle by particle in id order (`ids[k]` is the id
+/// of internal particle k), each particle's already sorted by partner id. A gather, not a sort.
+fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32]) -> Vec<ContactRecord> {
+    let n = ids.len();
+    let mut rank = vec![0u32; n];
+    for (k, &id) in ids.iter().enumerate() {
+        rank[id as usize] = k as u32;
+    }
+    let of = |id: usize| {
+        let k = rank[id] as usize;
+        blocks[k / BLOCK].1.of(k % BLOCK)
+    };
+    // Pieces of ids, each copied by one task into its own range of the output.
+    const PIECE: usize = 4096;
+    let lengths: Vec<usize> = (0..n.div_ceil(PIECE))
+        .into_par_iter()
+        .map(|p| {
+            (p * PIECE..((p + 1) * PIECE).min(n))
+                .map(|id| of(id).len())
+                .sum()
+        })
+        .collect();
+    let total = lengths.iter().sum();
+    let mut out: Vec<ContactRecord> = Vec::with_capacity(total);
+    split_lengths(
+        &mut out.spare_capacity_mut()[..total],
+        lengths.iter().copied(),
+    )
+    .into_par_iter()
+    .enumerate()
+    .for_each(|(p, dst)| {
+        let src = (p * PIECE..((p + 1) * PIECE).min(n)).flat_map(|id| of(id).iter());
+        for (d, r) in dst.iter_mut().zip(src) {
+            d.write(*r);
+        }
+    });
+    // SAFETY: the pieces cover `out[..total]` exactly (their lengths are the record counts of
+    // their ids), and each element was written above.
+    unsafe { out.set_len(total) };
+    out
 }
 
 /// The forces and torques of one block of particles, `lo..lo + f.len()` in internal order.

@@ -1,0 +1,78 @@
+//! The contacts recorded by the last force evaluation of a run are exactly the touching pairs,
+//! once each, sorted by (i, j), whatever the internal order and the blocks of the pair pass.
+//!
+//! A frictional scene of 12³ spheres (four blocks of the pair pass, so that contacts are
+//! recorded by several blocks and between blocks) runs 200 steps; the records must then be the
+//! pairs with r_i + r_j > |x_i − x_j| (minimum image) of the final positions, in strictly
+//! increasing (i, j) order, each with the overlap of those positions. The overlap is compared to
+//! 1e-12 absolute: the engine computes it from the same positions (of size ~20) but through the
+//! image offset of its list, which can round differently, by ~1e-14.
+
+mod common;
+
+use common::lattice_scene;
+use graindem::contact::{
+    Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
+};
+use graindem::periodic_box::Boundary;
+use graindem::{Simulation, StepParams};
+
+#[test]
+fn recorded_contacts_are_the_touching_pairs_in_id_order() {
+    let (init, boundary) = lattice_scene(7, 12, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
+    let params = PairParams {
+        stiffness: 1e5,
+        damping: 1e3,
+        tangential_stiffness: 2e4,
+        tangential_damping: 200.0,
+        friction_static: 0.5,
+        friction_dynamic: 0.4,
+    };
+    let model = ContactModel {
+        normal: NormalModel::Linear,
+        tangential: TangentialModel::Linear,
+        attraction: Attraction::Allowed,
+    };
+    let step = StepParams {
+        dt: 0.01,
+        skin: 0.1,
+        threads: 2,
+        ..StepParams::default()
+    };
+    let mut sim = Simulation::new(
+        init,
+        boundary,
+        PairTable::single(params).expect("table"),
+        Some(model),
+        Vec::new(),
+        step,
+    )
+    .expect("scene");
+    sim.run(200).expect("run");
+    let Boundary::Periodic(b) = sim.boundary().clone() else {
+        unreachable!("the lattice scene is periodic")
+    };
+    let p = sim.particles();
+    let n = p.position.len();
+    let mut touching = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let shift = b.minimum_image_shift(&p.position[i], &p.position[j]);
+            let d = p.position[i] - p.position[j] + b.image_offset(shift);
+            let overlap = p.radius[i] + p.radius[j] - d.norm();
+            if overlap > 0.0 {
+                touching.push((i as u32, j as u32, overlap));
+            }
+        }
+    }
+    let records = sim.contact_records();
+    assert!(touching.len() > 1000, "only {} contacts", touching.len());
+    assert!(records
+        .windows(2)
+        .all(|w| (w[0].i, w[0].j) < (w[1].i, w[1].j)));
+    assert_eq!(records.len(), touching.len());
+    for (r, &(i, j, overlap)) in records.iter().zip(&touching) {
+        assert_eq!((r.i, r.j), (i, j));
+        assert!((r.force.overlap - overlap).abs() <= 1e-12);
+    }
+}
