@@ -10,7 +10,6 @@ changes the result. It logs each call to the file named by ``GRAINDEM_TEST_CALL_
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import signal
 import subprocess
@@ -24,7 +23,7 @@ import pytest
 
 from graindem import Simulation
 from graindem.studies import Study, Sweep, SweepError
-from graindem.studies.elastic import fractions_at_pressures, whole_counts
+from graindem.studies.elastic import whole_counts
 from graindem.studies.samples import Sample
 
 CALL_LOG = "GRAINDEM_TEST_CALL_LOG"
@@ -365,34 +364,24 @@ def test_builtin_sweep_probes_each_state_and_ignores_worker_count(tmp_path):
     assert pool.table.equals(t)  # deterministic engine: the same bits in any worker
 
 
-def test_states_by_pressure_are_found_on_the_branch_and_servoed(tmp_path):
+def test_states_by_pressure_are_static_states_at_the_target(tmp_path):
     study = Study.from_toml(TINY.replace("friction = [0.0, 0.5]", "friction = [0.5]")
                             .replace("volume_fraction = [0.72, 0.71]",
                                      "pressure = [3e9, 1e15]")
                             .replace("max_steps = 3000", "max_steps = 20000"))
-    with pytest.raises(SweepError) as info:
-        Sweep(study, tmp_path / "p").run(workers=0, progress=False)
-    (message,) = info.value.result.failed.values()
-    assert message.startswith("(friction=0.5, seed=0) ValueError: sweep.pressure[1]: = 1e+15 "
-                              "Pa is not met on the decompression branch")
-    ok = dataclasses.replace(study, sweep=dataclasses.replace(study.sweep, pressure=(3e9,)))
-    row = Sweep(ok, tmp_path / "p").run(workers=0, progress=False).table.row(0, named=True)
-    assert row["target_pressure"] == 3e9
-    assert row["servo_converged"]
-    # the servo stops within 1e-3 of the target; the probe's relaxation at fixed box after it
-    # moves P by less than that again
-    assert row["pressure"] == pytest.approx(3e9, rel=2e-3)
-    assert 0.7 < row["volume_fraction"] < 0.75
-    assert row["bulk_modulus"] > 0
-
-
-def test_pressure_targets_interpolate_the_branch():
-    # a branch with P linear in ν: the interpolation is exact
-    nu = np.linspace(0.8, 0.6, 11)
-    branch = pl.DataFrame({"volume_fraction": nu, "pressure": 1e9 * (nu - 0.62)})
-    assert fractions_at_pressures(branch, (1e8, 5e7)) == pytest.approx([0.72, 0.67], abs=1e-12)
-    with pytest.raises(ValueError, match=r"^sweep.pressure\[0\]: = 1e\+09 Pa is not met"):
-        fractions_at_pressures(branch, (1e9,))
+    t = Sweep(study, tmp_path / "p").run(workers=0, progress=False).table
+    ok, beyond = t.row(0, named=True), t.row(1, named=True)
+    assert ok["target_pressure"] == 3e9 and ok["target_converged"]
+    # the search leaves a static state within its 1 % of the target; the dynamic probe's own
+    # relaxation at fixed box moves P by far less than that
+    assert ok["target_reached_pressure"] == pytest.approx(3e9, rel=1e-2)
+    assert ok["pressure"] == pytest.approx(ok["target_reached_pressure"], rel=1e-3)
+    assert 0.7 < ok["volume_fraction"] < 0.75
+    assert ok["bulk_modulus"] > 0
+    # no compression beyond the preparation's ν_max: reported, not returned as met
+    assert beyond["target_pressure"] == 1e15 and not beyond["target_converged"]
+    assert "max_volume_fraction = 0.75" in beyond["target_reason"]
+    assert beyond["target_reached_pressure"] < 1e15
 
 
 def test_count_fractions_round_to_whole_particles():

@@ -4,6 +4,8 @@
 - :mod:`~graindem.protocols.prepare`: the preparation of §5.3.1 (``prepare``);
 - :mod:`~graindem.protocols.relax`: relaxation to a static packing (``relax``);
 - :mod:`~graindem.protocols.servo`: stress control by servoing the strain rate;
+- :mod:`~graindem.protocols.target_pressure`: static states at a target pressure
+  (``reach_pressure``);
 - :mod:`~graindem.protocols.probe`: the strain probe of §5.3.2 giving B and G (``probe``).
 
 Results are polars DataFrames or frozen dataclasses with an ``as_row()``. The functions are not

@@ -64,6 +64,7 @@ from graindem.materials import (
 from graindem.packing import THESIS_VELOCITY
 from graindem.protocols.probe import INCREMENT_CRITERIA, MODES
 from graindem.protocols.relax import CRITERIA as RELAX_CRITERIA
+from graindem.protocols.target_pressure import PATHS as PRESSURE_PATHS
 
 PRESETS: dict[str, Material] = {
     "linear_glass": LINEAR_GLASS,
@@ -374,8 +375,14 @@ class Relaxation(_Node):
         damping: background damping γ_b [kg/s] while relaxing; ``None`` picks a fixed fraction
             of the contact frequency (:func:`graindem.protocols.relax.relaxation_damping`).
         max_steps: step limit of each relaxation (time steps; FIRE iterations for the
-            linear-response probe's relaxation).
+            linear-response probe's relaxation and for each trial of the search for a state
+            given by pressure).
         check_every: steps between checks.
+        pressure_tolerance: states given by pressure: the relative tolerance |P − P*|/P* of
+            the static state (:func:`graindem.protocols.target_pressure.reach_pressure`).
+        pressure_path: states given by pressure: 'loading' (reached from below by compression,
+            the targets in rising order) or 'unloading' (from above by decompression, in
+            falling order).
     """
 
     criterion: str = "kinetic"
@@ -384,6 +391,8 @@ class Relaxation(_Node):
     damping: float | None = None
     max_steps: int = 200_000
     check_every: int = 500
+    pressure_tolerance: float = 0.01
+    pressure_path: str = "loading"
 
     def _check(self) -> None:
         _text("criterion", self.criterion, tuple(RELAX_CRITERIA))
@@ -396,6 +405,9 @@ class Relaxation(_Node):
             _set(self, "damping", _number("damping", self.damping, ge=0))
         _integer("max_steps", self.max_steps, ge=1)
         _integer("check_every", self.check_every, ge=1)
+        _set(self, "pressure_tolerance",
+             _number("pressure_tolerance", self.pressure_tolerance, gt=0, lt=1))
+        _text("pressure_path", self.pressure_path, PRESSURE_PATHS)
 
 
 @dataclass(frozen=True)
@@ -417,8 +429,8 @@ class Probe(_Node):
             max_i max(|F_i|, |T_i|/r_i) / ⟨|f_c|⟩ < ftol
             (:func:`graindem.protocols.fire.minimize`), in (0, 1); its iterations are capped
             at ``relaxation.max_steps``.
-        relaxation: the relaxation criteria (of the dynamic probe, and of the pressure servo
-            for states given by pressure).
+        relaxation: the relaxation criteria (of the dynamic probe, and of the search for
+            states given by pressure).
     """
 
     method: str = "dynamic"

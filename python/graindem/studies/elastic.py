@@ -8,14 +8,18 @@ For a :class:`~graindem.studies.samples.Sample`:
    components uniform in [−v₀, v₀], from the sample's seed;
 2. the preparation phases (:func:`graindem.protocols.prepare.prepare`) with the sample's
    friction throughout, keeping exact snapshots on the final decompression at the probed states.
-   States given by pressure are found in a first pass: the decompression's P(ν) is interpolated
-   linearly between records for the ν where P meets each target, and a second, identical
-   preparation (the same bits up to the last phase) stops there. The branch's pressure is that
-   of a packing being decompressed at a finite rate, above the static one at the same ν (by
-   a factor up to two in small samples), so the pressure servo
-   (:func:`graindem.protocols.servo.servo_pressure`) then brings the state to the target at
-   rest; the probe's own relaxation at fixed box follows, and the row reports the pressure it
-   measured;
+   States given by pressure are static states at each target P*: from the snapshot at the top
+   of the decompression branch (ν_max), :func:`graindem.protocols.target_pressure.reach_pressure`
+   relaxes with FIRE and searches the volume fraction until the relaxed pressure meets P*
+   within ``relaxation.pressure_tolerance``, each relaxation to the probe's ``ftol`` (at most
+   ``relaxation.max_steps`` iterations) and no compression beyond ν_max. Along
+   ``relaxation.pressure_path`` = 'loading' the targets are reached in rising order, each from
+   the state at the one below (the first after unloading the packing below it): a stepwise
+   loading, as an oedometer test loads its sample; 'unloading' takes them in falling order from
+   ν_max. Every row keeps the outcome (``target_converged``, ``target_reached_pressure``,
+   ``target_error``, ``target_tolerance``, ``target_path``, ``target_trials``,
+   ``target_relaxation_steps``, ``target_reason``); a target not met leaves the nearest
+   relaxed state, probed and marked unconverged;
 3. the probe of each snapshot, one row per state with the state's measurement (ν, P, F_v, C, …)
    and the moduli B (eq. 5.11) and G (eq. 5.12): by strain increments of both signs
    (:func:`graindem.protocols.probe.probe`, method 'dynamic'), or, method 'linear_response',
@@ -36,12 +40,12 @@ import polars as pl
 from graindem.measure import measure
 from graindem.packing import Sample as Gas
 from graindem.packing import random_sample
-from graindem.protocols.base import Phase, restore
+from graindem.protocols.base import Phase, restore, take_snapshot
 from graindem.protocols.fire import minimize
 from graindem.protocols.linear_response import elastic_tensor
 from graindem.protocols.prepare import Preparation, prepare
 from graindem.protocols.probe import probe, stiffness_scale
-from graindem.protocols.servo import servo_pressure
+from graindem.protocols.target_pressure import reach_pressure
 from graindem.simulation import Simulation
 from graindem.studies.config import Probe
 from graindem.studies.samples import Sample
@@ -86,37 +90,33 @@ def run_preparation(sample: Sample, snapshot_fractions: tuple[float, ...] = ()) 
                    attraction=c.attraction, max_overlap_fraction=c.max_overlap_fraction)
 
 
-def fractions_at_pressures(branch: pl.DataFrame, pressures: tuple[float, ...]) -> list[float]:
-    """ν where the decompression branch's P(ν) first meets each target (coming down from
-    ν_max), interpolated linearly between records. Raises ``ValueError`` naming
-    ``sweep.pressure[i]`` for a target the branch does not reach."""
-    nu = branch["volume_fraction"].to_numpy()
-    p = branch["pressure"].to_numpy()
-    out = []
-    for i, target in enumerate(pressures):
-        above = p >= target
-        crossing = np.flatnonzero(above[:-1] & ~above[1:])
-        if not above[0] or len(crossing) == 0:
-            raise ValueError(f"sweep.pressure[{i}]: = {target:g} Pa is not met on the "
-                             f"decompression branch (P from {p.max():.4g} to {p.min():.4g} Pa)")
-        k = crossing[0]
-        w = (p[k] - target) / (p[k] - p[k + 1])
-        out.append(float(nu[k] + w * (nu[k + 1] - nu[k])))
-    return out
-
-
 def prepared_states(sample: Sample) -> tuple[Preparation, list[tuple[float, dict]]]:
     """Steps 1–2: the preparation and, per probed state in the study's order, (target, exact
-    snapshot on the decompression branch)."""
-    targets = sample.states
+    snapshot). A snapshot of a state given by pressure carries the search's outcome under
+    ``target`` (:meth:`~graindem.protocols.target_pressure.TargetPressureResult.as_row`)."""
     if sample.state_variable == "pressure":
-        first = run_preparation(sample)
-        fractions = fractions_at_pressures(first.branch(), targets)
-    else:
-        fractions = list(targets)
-    prep = run_preparation(sample, tuple(fractions))
+        return states_at_pressures(sample)
+    prep = run_preparation(sample, tuple(sample.states))
     by_fraction = {s["volume_fraction"]: s for s in prep.snapshots}
-    return prep, [(t, by_fraction[nu]) for t, nu in zip(targets, fractions, strict=True)]
+    return prep, [(nu, by_fraction[nu]) for nu in sample.states]
+
+
+def states_at_pressures(sample: Sample) -> tuple[Preparation, list[tuple[float, dict]]]:
+    """Step 2 for states given by pressure (module doc): one preparation, a snapshot at ν_max,
+    then the targets along ``relaxation.pressure_path``, each from the state of the last."""
+    top = sample.preparation.branch[1]
+    prep = run_preparation(sample, (top,))
+    r = sample.probe.relaxation
+    rising = r.pressure_path == "loading"
+    sim = restore(prep.snapshots[0])
+    reached = {}
+    for target in sorted(sample.states, reverse=not rising):
+        result = reach_pressure(sim, target, path=r.pressure_path,
+                                tolerance=r.pressure_tolerance, ftol=sample.probe.ftol,
+                                max_steps=r.max_steps, max_volume_fraction=top)
+        reached[target] = take_snapshot(sim, prep.scene, target_pressure=target,
+                                        target=result.as_row())
+    return prep, [(t, reached[t]) for t in sample.states]
 
 
 def probe_state(settings: Probe, target: Simulation | dict) -> dict:
@@ -172,23 +172,12 @@ def _linear_response(settings: Probe, target: Simulation | dict) -> dict:
     }
 
 
-def states_to_probe(sample: Sample) -> tuple[Preparation, list[tuple[float, Simulation | dict,
-                                                                      dict]]]:
-    """Steps 1–2 and, per probed state, (target, the state as a snapshot or a Simulation, the
-    columns it adds to the row). A state given by pressure is first brought to it at rest by
-    the pressure servo (:func:`graindem.protocols.servo.servo_pressure`), whose outcome the row
-    keeps (``servo_converged``, ``servo_error``)."""
+def states_to_probe(sample: Sample) -> tuple[Preparation, list[tuple[float, dict, dict]]]:
+    """Steps 1–2 and, per probed state, (target, the state as a snapshot, the columns it adds to
+    the row: the search's outcome for a state given by pressure)."""
     prep, states = prepared_states(sample)
-    out: list[tuple[float, Simulation | dict, dict]] = []
-    for target, snapshot in states:
-        if sample.state_variable != "pressure":
-            out.append((target, snapshot, {}))
-            continue
-        sim = restore(snapshot)
-        report = servo_pressure(sim, target, max_steps=sample.probe.relaxation.max_steps)
-        out.append((target, sim, {"servo_converged": report.converged,
-                                  "servo_error": report.error}))
-    return prep, out
+    return prep, [(target, snapshot, dict(snapshot.get("target", {})))
+                  for target, snapshot in states]
 
 
 def prepare_and_probe(sample: Sample) -> pl.DataFrame:

@@ -22,7 +22,7 @@ from typing import Any
 from graindem.materials import Material
 from graindem.studies.config import PRESETS, ContactLaw, Packing, Preparation, Probe, Study
 
-KEY_VERSION = 1
+KEY_VERSION = 2
 """Bumped whenever the meaning of a sample's parameters changes, so old results are not reused."""
 
 PARAMETER_COLUMNS = ("friction", "rubber_fraction", "rubber_stiffness", "seed")

@@ -1,0 +1,557 @@
+"""A static packing at a target pressure P*: relaxation at fixed box and a search in the volume
+fraction.
+
+A state given by its confining pressure (the V_s study of thesis ch. 6, Kim & Santamarina 2008)
+must be static and at P*. The pressure servo (:mod:`graindem.protocols.servo`) drives a
+*moving* packing and measures the dynamic pressure; near jamming it cannot bring an unjammed
+packing back. Here every candidate ("trial") is static: one affine change of the box
+(:meth:`~graindem.Simulation.deform_box_to`) to a volume fraction ν_t, then FIRE at fixed box
+(:func:`graindem.protocols.fire.minimize`) to max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩ < ``ftol``.
+A relaxed trial with |P − P*|/P* ≤ ``tolerance`` ends the search.
+
+**Path.** A search keeps a *parent*, a relaxed state on one side of its target, and makes every
+trial from it. With ``path='loading'`` the parent lies below P* and the trials compress it; with
+``'unloading'`` it lies above and they decompress it. A trial on the parent's side becomes the
+parent if FIRE relaxed it or it is unjammed; one beyond the target, or a jammed one FIRE left
+unrelaxed (a rearrangement under way), bounds the search and is undone by restoring the
+parent's exact state. A given state on the wrong side (above P* for loading) is first brought
+over by an *approach*: the same search in the other direction, for a relaxed state within a
+factor 10 of P* on the parent's side (P*/10 … P* for loading, aiming at 0.7 P*); should it
+fail (its bracket narrowing below 1e-4 in ln ν, or two parents in a row found inside a
+bracket coming less than 25 % nearer in g: P jumps across the window), by jumps of
+``max_strain`` against the path until a state fit to be a parent is reached. So the state
+returned was reached from the given one by relaxed jumps against the path, then a monotone
+sequence of relaxed jumps along it: a quasi-static loading (as an oedometer test loads its
+sample) or unloading (the decompression branch on which the thesis probes, §5.3.1).
+
+The two paths differ where it matters, for a frictional packing near jamming: unloaded in small
+relaxed steps, a packing of N = 256 frictional glass spheres (μ = 0.5, Hertz) keeps
+P ≥ 1.9 MPa and then loses rigidity at once (P → 0 between two steps of δν = 3e-4), while
+loaded from a relaxed state below it passes through every pressure from 0.2 MPa up. Unloading
+cannot reach a target below such a jump; loading can. The approach matters as well: loaded
+from an unjammed state, the same packing passes through barely jammed states that FIRE does not
+relax within 4e4 iterations.
+
+**Choice of ν_t.** In x = ln ν, on
+
+    g(x) = (P(x)/P*)^{1/a} − 1,   a = 1 (linear law, eq. 3.3), 3/2 (Hertz, eq. 3.12),
+
+which is close to linear in ν above jamming (P ∝ (ν − ν_J)^a at fixed fabric) and equal to −1
+below it. Once a trial from the current parent has landed beyond P*: the secant through the two
+jammed trials nearest to P* among the last two parents and that trial, kept inside the bracket
+(parent, nearest trial beyond), with bisection when it leaves it or when the bracket has not
+halved in two trials (Brent's safeguard). A trial beyond made from an earlier parent is not
+used: on a path-dependent P(ν) it bounds nothing for the new parent. Before that: the secant
+through the last two parents if both are jammed, else a Newton step with the affine bulk
+modulus B_aff = (1/9) Σ_ab K_ab = dP/d ln ν of the contact network
+(:func:`graindem.protocols.servo.affine_stiffness`), which bounds the relaxed one from above,
+so the step falls short and stays on the parent's side; from an unjammed parent, steps of
+``first_strain`` doubling each time. No jump exceeds ``max_strain`` in ln ν.
+
+**Ends.** Converged when the tolerance is met. Unconverged when the bracket narrows below a
+width of 1e-9 in ln ν (P jumps across P* there, or FIRE does not relax the states beyond within
+``max_steps``), after ``max_trials`` trials (approach included), or when a compression would
+pass ``max_volume_fraction``; the simulation is then left in the relaxed trial nearest to P*
+and the result says so (``converged``, ``reason``). A state off target is never returned as if
+it were at it.
+
+**Friction.** Tangential springs carry the history. On a box jump the engine loads every
+sticking spring by the tangential part of its contact's affine relative displacement,
+ξ += Δl − (Δl·n′) n′ (Coulomb cap μ_s f_n at the next force evaluation), as a strain applied
+over many steps would; FIRE then advances the springs by the tangential motion of the contact
+points. The contacts of the current positions are recorded before every jump, and an undone
+trial is undone with its springs (exact restore). P(ν) of a frictional packing depends on the
+path; the search needs P to rise with ν only along it.
+
+**FIRE's step.** FIRE's largest step Δt_max is set per relaxation from the contacts before and
+after the jump (the lesser of the two): half the estimate 2/ω_max of the stability limit of the
+contact network, with
+
+    ω_max² = max_i Σ_{c∋i} (k_n + 3.5 k_t)(1/m_i + 1/sqrt(m_i m_j))
+
+(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring,
+3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt. Rubber
+contacts allow steps 25 times those of glass at the glass time step; with the fixed cap of 10 Δt
+FIRE on pure rubber took 10–100 times more iterations (N = 256). An estimate, not a bound:
+FIRE's own step control (Δt halves when the power F·v turns negative) absorbs an overshoot.
+
+**Relaxation.** FIRE is restarted on a ladder of tolerances 1e-4, 1e-5, … down to ``ftol``
+(:func:`relax`). Below jamming its criterion is met only when the last overlap has gone, which
+takes long while P decays towards 0, so a rung runs in parts of 5000, 10000, 20000, …
+iterations, and a trial still unconverged with P < 1e-2 P* after a part is counted as unjammed,
+below P*, without further relaxation. This only guides the search: such a trial is never
+accepted.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+
+from graindem.materials import pair_parameters
+from graindem.measure import contact_stiffness
+from graindem.protocols.fire import RelaxResult, minimize, residual
+from graindem.protocols.servo import affine_stiffness
+from graindem.simulation import Simulation
+
+PATHS = ("loading", "unloading")
+
+LAW_EXPONENT = {"linear": 1.0, "hertz": 1.5}
+"""a of P ∝ (ν − ν_J)^a near jamming at fixed fabric: linear springs (eq. 3.3), Hertz (3.12)."""
+
+FIRE_DEFAULT_STEP_CAP = 10.0
+"""Δt_max/Δt of FIRE 2.0 (Guénolé et al. 2020), the least used here."""
+
+ROTATION_FACTOR = 3.5
+"""1 + m r²/I of a solid sphere (I = 2 m r²/5): the tangential spring acting on the rotation."""
+
+BRACKET_RESOLUTION = 1e-9
+"""Width in ln ν below which a bracket counts as closed."""
+
+UNJAMMED_CHECK = 5000
+"""FIRE iterations of the first part of a relaxation; a trial with P < :data:`UNJAMMED_PRESSURE`
+P* after a part stops relaxing."""
+
+UNJAMMED_PRESSURE = 1e-2
+"""P/P* below which a trial counts as unjammed (:data:`UNJAMMED_CHECK`; no secant through it)."""
+
+APPROACH_FACTOR = 10.0
+"""The approach accepts a relaxed state within this factor of P*, on the parent's side."""
+
+APPROACH_AIM = 0.7
+"""The approach aims at 0.7 P* (loading) or P*/0.7 (unloading): near the target, inside the
+window."""
+
+APPROACH_RESOLUTION = 1e-4
+"""Width in ln ν below which the approach's bracket counts as closed: P jumps across the
+approach's window there, and the approach gives up."""
+
+APPROACH_STALLS = 2
+"""The approach also gives up after this many parents in a row, each found inside a bracket,
+that keep more than :data:`STALL_FRACTION` of the last parent's |g|: the parent creeps towards
+a point where P jumps across the window."""
+
+STALL_FRACTION = 0.75
+"""See :data:`APPROACH_STALLS`."""
+
+
+@dataclass(frozen=True, eq=False)
+class TargetPressureResult:
+    """How :func:`reach_pressure` ended.
+
+    Attributes:
+        converged: a relaxed state with |P − P*|/P* ≤ ``tolerance`` was reached.
+        target: P* [Pa].
+        pressure: P of the state left in the simulation [Pa].
+        error: |P − P*|/P* of that state.
+        tolerance: the relative tolerance asked for.
+        volume_fraction: ν of that state.
+        relaxed: FIRE met ``ftol`` in that state.
+        criterion: its unbalanced-force criterion max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩.
+        ftol: the FIRE tolerance asked for.
+        path: 'loading' or 'unloading'.
+        trials: relaxations done (the first one, of the given state, and the approach's
+            included).
+        relaxation_steps: FIRE iterations over all trials.
+        reason: why the search stopped ('tolerance met', or what went wrong).
+        wall_time: seconds spent.
+        history: one row per trial: trial, stage ('approach' or 'search'), kind ('start',
+            'compress', 'decompress'), volume_fraction, pressure [Pa], relaxed, fire_steps,
+            step_cap (Δt_max/Δt), outcome in that stage ('accepted', 'parent', 'beyond',
+            'unrelaxed' — jammed, on the parent's side, FIRE unconverged —, 'passed' — beyond
+            the target before any parent).
+    """
+
+    converged: bool
+    target: float
+    pressure: float
+    error: float
+    tolerance: float
+    volume_fraction: float
+    relaxed: bool
+    criterion: float
+    ftol: float
+    path: str
+    trials: int
+    relaxation_steps: int
+    reason: str
+    wall_time: float
+    history: pl.DataFrame
+
+    def as_row(self) -> dict:
+        """The outcome as ``target_*`` columns of a result row."""
+        return {
+            "target_converged": self.converged,
+            "target_reached_pressure": self.pressure,
+            "target_error": self.error,
+            "target_tolerance": self.tolerance,
+            "target_path": self.path,
+            "target_trials": self.trials,
+            "target_relaxation_steps": self.relaxation_steps,
+            "target_reason": self.reason,
+        }
+
+
+# ---- FIRE with a step cap from the contact network -----------------------------------------
+
+
+def fire_step_cap(sim: Simulation) -> float:
+    """Δt_max/Δt for FIRE: half of 2/ω_max (module doc) over Δt, at least 10."""
+    c = sim.contacts()
+    if len(c["i"]) == 0:
+        return FIRE_DEFAULT_STEP_CAP
+    i, j = c["i"], c["j"]
+    k = contact_stiffness(sim)
+    if sim.tangential != "none":
+        n = len(sim.materials)
+        kt = np.array([[pair_parameters(sim.materials[a], sim.materials[b], sim.law)
+                        ["tangential_stiffness"] for b in range(n)] for a in range(n)])
+        k = k + ROTATION_FACTOR * kt[sim.material[i], sim.material[j]]
+    m = sim.mass
+    cross = k / np.sqrt(m[i] * m[j])
+    row = np.zeros(len(m))
+    np.add.at(row, i, k / m[i] + cross)
+    np.add.at(row, j, k / m[j] + cross)
+    omega = math.sqrt(float(row.max()))
+    return max(FIRE_DEFAULT_STEP_CAP, (1.0 / omega) / sim.dt)
+
+
+def _ladder(ftol: float) -> list[float]:
+    """The tolerances of a relaxation's rungs: 1e-4, 1e-5, … above ``ftol``, then ``ftol``."""
+    rungs = [10.0 ** -k for k in range(4, 16) if 10.0 ** -k > ftol]
+    return [*rungs, ftol]
+
+
+def relax(sim: Simulation, ftol: float, max_steps: int, unjammed_pressure: float = 0.0,
+          step_cap: float = math.inf) -> tuple[RelaxResult, float, int]:
+    """FIRE at fixed box to ``ftol`` within ``max_steps`` iterations in all, with
+    Δt_max/Δt the least of ``step_cap`` and :func:`fire_step_cap`, restarted on a ladder of
+    tolerances (:func:`_ladder`: each restart sets v = 0, Δt = Δt₀, α = α_start, which takes
+    FIRE out of the slow oscillation it can settle into near jamming; a frictional glass–rubber
+    packing, N = 256, reached 1e-9 in 1.3e4 iterations so and not in 4e4 without). With
+    ``unjammed_pressure`` > 0 [Pa] a rung runs in parts of :data:`UNJAMMED_CHECK` iterations,
+    doubling, and the relaxation stops unconverged after a part that leaves P below it. Returns
+    the last FIRE result, the cap used and the iterations done in all."""
+    cap = min(step_cap, fire_step_cap(sim))
+    part = UNJAMMED_CHECK if unjammed_pressure > 0 else max_steps
+    steps = 0
+    for rung in _ladder(ftol):
+        while True:
+            r = minimize(sim, ftol=rung, max_steps=min(part, max_steps - steps),
+                         dt_max_factor=cap)
+            steps += r.steps
+            if steps >= max_steps or (not r.converged and sim.pressure() < unjammed_pressure):
+                return r, cap, steps
+            if r.converged:
+                break
+            part *= 2
+    return r, cap, steps
+
+
+# ---- the search ---------------------------------------------------------------------------
+
+
+def _positive(name: str, value, *, below: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not math.isfinite(value) or value <= 0 or (below is not None and value >= below):
+        bound = f" and < {below:g}" if below is not None else ""
+        raise ValueError(f"{name}: = {value!r} must be a finite number > 0{bound}")
+    return float(value)
+
+
+def _count(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name}: = {value!r} must be an integer >= 1")
+    return value
+
+
+def _check_sim(sim) -> None:
+    if not isinstance(sim, Simulation):
+        raise ValueError(f"sim: = {sim!r} is not a graindem.Simulation")
+    if sim.box is None:
+        raise ValueError("sim: a target pressure needs a periodic box")
+    if sim.law not in LAW_EXPONENT:
+        raise ValueError(f"sim: has contact law {sim.law!r}; a target pressure needs one of "
+                         f"{', '.join(LAW_EXPONENT)}")
+
+
+@dataclass
+class _Trial:
+    """A relaxed (or, unjammed, given up) state: x = ln ν, P [Pa], its exact state."""
+
+    x: float
+    pressure: float
+    relaxed: bool
+    unjammed: bool
+    state: dict
+
+
+@dataclass(frozen=True)
+class _Settings:
+    ftol: float
+    max_steps: int
+    max_trials: int
+    max_strain: float
+    first_strain: float
+    max_volume_fraction: float
+    unjammed_pressure: float
+
+
+@dataclass
+class _Log:
+    rows: list[dict]
+    steps: int = 0
+
+
+class _Search:
+    """One search for a relaxed state with P in ``window``, aiming at P_c = ``target``: the
+    parent, the nearest bound, the next ln ν (module doc).
+
+    ``d`` is the direction of the trials from the parent: +1 along ``path`` = 'loading' (the
+    parent lies below P_c, trials compress) or −1 ('unloading'). A trial is on the parent's
+    side when d g < 0."""
+
+    def __init__(self, sim: Simulation, log: _Log, stage: str, target: float, path: str,
+                 window: tuple[float, float], resolution: float, settings: _Settings,
+                 stall_limit: int | None = None) -> None:
+        self.sim, self.log, self.stage, self.cfg = sim, log, stage, settings
+        self.resolution, self.stall_limit, self.stalls = resolution, stall_limit, 0
+        self.target, self.a = target, LAW_EXPONENT[sim.law]
+        self.path, self.d = path, 1.0 if path == "loading" else -1.0
+        self.window = window
+        self.parents: list[_Trial] = []
+        self.beyond: _Trial | None = None
+        self.widths: list[float] = []
+        self.best: _Trial | None = None
+        self.last_step = 0.0
+
+    # -- trials
+
+    def g(self, t: _Trial) -> float:
+        return (t.pressure / self.target) ** (1.0 / self.a) - 1.0
+
+    def error(self, t: _Trial) -> float:
+        return abs(t.pressure - self.target) / self.target
+
+    def met(self, t: _Trial) -> bool:
+        return t.relaxed and self.window[0] <= t.pressure <= self.window[1]
+
+    def home(self, t: _Trial) -> bool:
+        """On the parent's side of P_c."""
+        return self.d * self.g(t) < 0
+
+    def parent_like(self, t: _Trial) -> bool:
+        """Fit to be a parent: on the parent's side, and relaxed or unjammed (a jammed trial
+        that FIRE leaves unrelaxed is in the middle of a rearrangement)."""
+        return self.home(t) and (t.relaxed or t.unjammed)
+
+    def relax(self, kind: str, step_cap: float = math.inf) -> _Trial:
+        """Relaxes the current state and records it as a trial of ``kind``."""
+        cfg = self.cfg
+        fire, cap, steps = relax(self.sim, cfg.ftol, cfg.max_steps, cfg.unjammed_pressure,
+                                 step_cap)
+        self.log.steps += steps
+        p = max(self.sim.pressure(), 0.0)
+        t = _Trial(x=math.log(self.sim.volume_fraction()), pressure=p, relaxed=fire.converged,
+                   unjammed=p < cfg.unjammed_pressure, state=self.sim._engine.export_state())
+        self.record(t, kind, steps, cap)
+        return t
+
+    def record(self, t: _Trial, kind: str, fire_steps: int, cap: float | None) -> None:
+        if self.met(t):
+            outcome = "accepted"
+        elif self.parent_like(t):
+            outcome = "parent"
+        elif self.home(t):
+            outcome = "unrelaxed"
+        else:
+            outcome = "beyond" if self.parents else "passed"
+        self.log.rows.append({"trial": len(self.log.rows), "stage": self.stage, "kind": kind,
+                              "volume_fraction": math.exp(t.x), "pressure": t.pressure,
+                              "relaxed": t.relaxed, "fire_steps": fire_steps,
+                              "step_cap": cap, "outcome": outcome})
+        if t.relaxed and (self.best is None or self.error(t) < self.error(self.best)):
+            self.best = t
+
+    def jump_to(self, x: float) -> tuple[str, float]:
+        """Affine change of the box to ln ν = x; the contacts of the current positions are
+        recorded first, so their springs are loaded. Returns 'compress' or 'decompress' and
+        FIRE's step cap of the contacts before the jump (a decompression opens contacts that
+        the relaxation closes again)."""
+        cap = fire_step_cap(self.sim)
+        nu = self.sim.volume_fraction()
+        self.sim.deform_box_to(np.asarray(self.sim.box) * (nu / math.exp(x)) ** (1.0 / 3.0))
+        return ("compress" if math.exp(x) > nu else "decompress"), cap
+
+    def take(self, t: _Trial) -> None:
+        """Files a trial of the search: as the new parent (a bound made from the old one does
+        not bound the trials of the new one on a path-dependent P(ν), and is forgotten), or,
+        beyond P_c or unrelaxed, as the bound if nearer the parent than the last."""
+        if self.parent_like(t):
+            if self.beyond is not None:   # found inside a bracket: did it get much nearer?
+                slow = abs(self.g(t)) > STALL_FRACTION * abs(self.g(self.parents[-1]))
+                self.stalls = self.stalls + 1 if slow else 0
+            self.last_step = t.x - self.parents[-1].x if self.parents else 0.0
+            self.parents = [*self.parents[-1:], t]
+            self.beyond, self.widths = None, []
+        elif self.beyond is None or self.d * (t.x - self.beyond.x) < 0:
+            self.beyond = t
+
+    # -- the next trial
+
+    def secant(self, p: _Trial, q: _Trial) -> float | None:
+        """Root in x of the line through (x, g) of two trials; None unless g rises with x."""
+        gp, gq = self.g(p), self.g(q)
+        if q.x == p.x or (gq - gp) / (q.x - p.x) <= 0:
+            return None
+        return p.x - gp * (q.x - p.x) / (gq - gp)
+
+    def newton(self, t: _Trial) -> float:
+        """x of the Newton step on g with the affine bulk modulus B_aff = dP/d ln ν (≥ the
+        relaxed B, so the step falls short)."""
+        bulk = float(np.sum(affine_stiffness(self.sim))) / 9.0
+        if bulk <= 0 or t.pressure <= 0:
+            return t.x + self.d * self.cfg.first_strain
+        g = self.g(t)
+        return t.x - g * self.a * t.pressure / ((g + 1.0) * bulk)
+
+    def next_x(self) -> float:
+        """x of the next trial from the parent (module doc)."""
+        home = self.parents[-1]
+        if self.beyond is None:
+            if home.unjammed:
+                step = max(self.cfg.first_strain, 2.0 * abs(self.last_step))
+                return home.x + self.d * min(step, self.cfg.max_strain)
+            x = None
+            if len(self.parents) == 2 and not self.parents[0].unjammed:
+                x = self.secant(*self.parents)
+            if x is None or self.d * (x - home.x) <= 0:
+                x = self.newton(home)
+        else:
+            far = self.beyond
+            width = abs(far.x - home.x)
+            self.widths.append(width)
+            stalled = len(self.widths) >= 3 and width > 0.5 * self.widths[-3]
+            near = sorted({id(t): t for t in (*self.parents, far) if not t.unjammed}.values(),
+                          key=lambda t: abs(self.g(t)))
+            x = self.secant(near[0], near[1]) if len(near) >= 2 else None
+            lo, hi = sorted((home.x, far.x))
+            margin = 1e-3 * width
+            if stalled or x is None or not lo + margin < x < hi - margin:
+                x = 0.5 * (home.x + far.x)
+        step = x - home.x
+        return home.x + math.copysign(min(abs(step), self.cfg.max_strain), step)
+
+    # -- the search
+
+    def jump(self, x: float) -> _Trial | str:
+        """The trial at ln ν = x, or why none can be made."""
+        if len(self.log.rows) >= self.cfg.max_trials:
+            return f"{self.cfg.max_trials} trials used"
+        if math.exp(x) > self.cfg.max_volume_fraction:
+            return (f"a compression to ν = {math.exp(x):.4g} would pass max_volume_fraction = "
+                    f"{self.cfg.max_volume_fraction:g}")
+        kind, cap = self.jump_to(x)
+        return self.relax(kind, cap)
+
+    def run(self, t: _Trial) -> tuple[bool, str, _Trial]:
+        """Searches from trial ``t`` (the current state): (converged, why it stopped, the
+        trial left in the simulation — unconverged, the relaxed one nearest to P_c)."""
+        if t.relaxed:
+            self.best = t
+        out: _Trial | str = t
+        # 1. against the path until on the parent's side of P_c
+        while not self.met(out) and not self.parent_like(out):
+            out = self.jump(out.x - self.d * self.cfg.max_strain)
+            if isinstance(out, str):
+                return self.stop(out, t)
+            t = out
+        # 2. along the path from the parent
+        while not self.met(t):
+            self.take(t)
+            if self.parents[-1] is not t:
+                self.sim._engine.import_state(self.parents[-1].state)
+            if self.beyond is not None and \
+                    abs(self.beyond.x - self.parents[-1].x) < self.resolution:
+                cause = ("P jumps across it there" if self.beyond.relaxed else
+                         "FIRE does not relax the states beyond within "
+                         f"{self.cfg.max_steps} iterations")
+                return self.stop(f"the bracket closed at ν = {math.exp(self.parents[-1].x):.6g}"
+                                 f" without meeting P = {self.target:.4g} Pa: {cause}", t)
+            if self.stall_limit is not None and self.stalls >= self.stall_limit:
+                return self.stop(f"{self.stalls} parents in a row found inside a bracket came "
+                                 f"less than {1 - STALL_FRACTION:.0%} nearer", t)
+            out = self.jump(self.next_x())
+            if isinstance(out, str):
+                return self.stop(out, t)
+            t = out
+        return True, "tolerance met", t
+
+    def stop(self, reason: str, last: _Trial) -> tuple[bool, str, _Trial]:
+        final = self.best or last
+        self.sim._engine.import_state(final.state)
+        return False, reason, final
+
+
+def reach_pressure(sim: Simulation, pressure: float, *, path: str = "loading",
+                   tolerance: float = 0.01, ftol: float = 1e-9, max_steps: int = 200_000,
+                   max_trials: int = 60, max_strain: float = 0.02, first_strain: float = 1e-3,
+                   max_volume_fraction: float = 0.9) -> TargetPressureResult:
+    """Brings ``sim`` to a static state at pressure ``pressure`` = P* [Pa] (module doc).
+
+    Args:
+        sim: a periodic scene with a contact law; its box, positions and springs change,
+            velocities end at zero (FIRE), the simulated time does not advance.
+        pressure: P* [Pa], > 0.
+        path: 'loading' (approach P* from below by compression) or 'unloading' (from above by
+            decompression).
+        tolerance: relative tolerance of |P − P*|/P*, in (0, 1).
+        ftol: FIRE tolerance of every relaxation (criterion of
+            :mod:`graindem.protocols.fire`), in (0, 1).
+        max_steps: FIRE iterations per relaxation.
+        max_trials: relaxations in all, the first one (of the given state) included.
+        max_strain: largest jump in ln ν, in (0, 0.1).
+        first_strain: first jump in ln ν from an unjammed parent, in (0, max_strain].
+        max_volume_fraction: ν beyond which no compression goes, in (0, 1).
+    """
+    _check_sim(sim)
+    target = _positive("pressure", pressure)
+    if path not in PATHS:
+        raise ValueError(f"path: = {path!r} is not one of {', '.join(map(repr, PATHS))}")
+    tolerance = _positive("tolerance", tolerance, below=1.0)
+    cfg = _Settings(
+        ftol=_positive("ftol", ftol, below=1.0), max_steps=_count("max_steps", max_steps),
+        max_trials=_count("max_trials", max_trials),
+        max_strain=_positive("max_strain", max_strain, below=0.1),
+        first_strain=_positive("first_strain", first_strain),
+        max_volume_fraction=_positive("max_volume_fraction", max_volume_fraction, below=1.0),
+        unjammed_pressure=UNJAMMED_PRESSURE * target)
+    if cfg.first_strain > cfg.max_strain:
+        raise ValueError(f"first_strain: = {first_strain!r} must not exceed max_strain = "
+                         f"{max_strain!r}")
+    start = time.perf_counter()
+    log = _Log(rows=[])
+    window = (target * (1.0 - tolerance), target * (1.0 + tolerance))
+    search = _Search(sim, log, "search", target, path, window, BRACKET_RESOLUTION, cfg)
+    t = search.relax("start")
+    if not search.met(t) and not search.parent_like(t):
+        # the approach: a relaxed state on the parent's side within a factor 10 of P*
+        if path == "loading":
+            aim, window = APPROACH_AIM * target, (target / APPROACH_FACTOR, target)
+        else:
+            aim, window = target / APPROACH_AIM, (target, target * APPROACH_FACTOR)
+        approach = _Search(sim, log, "approach", aim, PATHS[1 - PATHS.index(path)], window,
+                           APPROACH_RESOLUTION, cfg, stall_limit=APPROACH_STALLS)
+        _, _, t = approach.run(t)
+    converged, reason, final = search.run(t)
+    r = residual(sim)
+    return TargetPressureResult(
+        converged=converged, target=target, pressure=final.pressure,
+        error=search.error(final), tolerance=tolerance, volume_fraction=math.exp(final.x),
+        relaxed=final.relaxed, criterion=r["criterion"], ftol=cfg.ftol, path=path,
+        trials=len(log.rows), relaxation_steps=log.steps, reason=reason,
+        wall_time=time.perf_counter() - start, history=pl.DataFrame(log.rows))

@@ -1,0 +1,167 @@
+"""Static states at a target pressure (:mod:`graindem.protocols.target_pressure`).
+
+The protocol's promise is checked on the state it leaves in the simulation, measured anew: the
+pressure lies within the stated tolerance of P*, FIRE's criterion is below its ftol (a further
+FIRE call does nothing), and an unreachable target is reported unconverged, never returned as
+if met. Packings: frictionless linear-law glass (Table 5.1, N = 64, prepared quasi-statically
+by ``_packings.packing``), and frictional Hertz glass and glass–rubber (Tables 5.2, 6.2,
+μ = 0.5, N = 100) prepared by the study protocol of §5.3.1 with 4000-step phases to ν = 0.72.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _packings import packing
+
+from graindem.experiments import bulk_density, shear_wave_velocity
+from graindem.protocols.base import restore
+from graindem.protocols.fire import minimize, residual
+from graindem.protocols.target_pressure import reach_pressure
+from graindem.studies import ConfigError, Study
+from graindem.studies.config import Relaxation
+from graindem.studies.elastic import probe_state, run_preparation, states_at_pressures
+from graindem.studies.samples import samples
+
+TOLERANCE = 0.01
+FTOL = 1e-9
+
+
+def _mixture_study(rubber_fraction: tuple[float, ...], pressure: tuple[float, ...],
+                   particles: int = 100) -> Study:
+    phases = [{"name": "randomize", "steps": 4000},
+              {"name": "compress", "steps": 4000, "volume_fraction": 0.5},
+              {"name": "relax", "steps": 4000},
+              {"name": "compress", "steps": 4000, "volume_fraction": 0.72},
+              {"name": "decompress", "steps": 4000, "volume_fraction": 0.5}]
+    return Study(
+        name="target_pressure", materials={"glass": "glass", "rubber": "rubber_1"},
+        composition={"fractions": {"glass": 1.0}, "rubber": "rubber"},
+        contact={"law": "hertz", "tangential": "linear", "max_overlap_fraction": 1.0},
+        packing={"particles": particles, "mean_radius": 2e-3}, prepare={"phases": phases},
+        probe={"method": "linear_response", "ftol": FTOL,
+               "relaxation": {"max_steps": 40000, "pressure_tolerance": TOLERANCE}},
+        sweep={"friction": [0.5], "rubber_fraction": list(rubber_fraction),
+               "pressure": list(pressure), "seeds": [0]})
+
+
+def _top_of_branch(rubber_fraction: float):
+    """The frictional packing at ν_max = 0.72, as the study leaves it before its states."""
+    sample = samples(_mixture_study((rubber_fraction,), (1e5,)))[0]
+    return restore(run_preparation(sample, (0.72,)).snapshots[0])
+
+
+def _assert_static_at(sim, result, target: float) -> None:
+    """The state in ``sim`` is the one reported, static, and within the tolerance of P*."""
+    assert result.converged, result.reason
+    p = sim.pressure()
+    assert p == pytest.approx(result.pressure, rel=1e-12)
+    assert abs(p - target) / target <= TOLERANCE
+    assert result.error <= result.tolerance == TOLERANCE
+    assert residual(sim)["criterion"] < FTOL
+    assert minimize(sim, ftol=FTOL).steps == 0        # nothing left to relax
+    assert sim.volume_fraction() == pytest.approx(result.volume_fraction, rel=1e-12)
+    assert result.history["outcome"][-1] == "accepted"
+    assert result.trials == result.history.height
+
+
+@pytest.mark.parametrize("path", ["loading", "unloading"])
+def test_frictionless_packing_reaches_the_target_along_either_path(path):
+    """Linear springs without friction (P ∝ ν − ν_J above jamming): a target 20 times below
+    the packing's pressure is reached by unloading, and by loading after an approach from
+    above; the approach rows come first."""
+    sim = packing(64, 3, fraction_max=0.75, ftol=FTOL)
+    target = sim.pressure() / 20
+    result = reach_pressure(sim, target, path=path, ftol=FTOL, max_steps=100_000)
+    _assert_static_at(sim, result, target)
+    stages = result.history["stage"].to_list()
+    if path == "loading":
+        assert "approach" in stages and stages.index("approach") < len(stages) - 1
+        assert result.history["kind"][-1] == "compress"
+    else:
+        assert "approach" not in stages
+        assert result.history["kind"][-1] == "decompress"
+
+
+@pytest.mark.parametrize(("rubber_fraction", "target"), [(0.0, 2e6), (0.4, 6e5)])
+def test_frictional_glass_and_mixture_reach_the_target_by_loading(rubber_fraction, target):
+    """Frictional Hertz glass and a 40 % glass–rubber mixture (μ = 0.5): from ν_max = 0.72
+    (P ≈ 5e8 and 7e6 Pa) down to 2 and 0.6 MPa. Tangential springs are part of the state: the
+    state left is static for forces and torques, with springs loaded."""
+    sim = _top_of_branch(rubber_fraction)
+    result = reach_pressure(sim, target, ftol=FTOL, max_steps=40000, max_volume_fraction=0.72)
+    _assert_static_at(sim, result, target)
+    assert np.abs(sim.contacts()["spring"]).max() > 0
+
+
+def test_an_unreachable_target_is_reported_not_returned():
+    """Compression stops at ``max_volume_fraction``: the search ends unconverged, says why,
+    and leaves the relaxed trial nearest to the target, whose pressure it reports."""
+    sim = packing(64, 3, fraction_max=0.75, ftol=FTOL)
+    target = 100 * sim.pressure()
+    result = reach_pressure(sim, target, ftol=FTOL, max_volume_fraction=0.78)
+    assert not result.converged
+    assert "max_volume_fraction = 0.78" in result.reason
+    assert sim.pressure() == pytest.approx(result.pressure, rel=1e-12)
+    assert result.pressure < target
+    assert result.error == pytest.approx(abs(result.pressure - target) / target)
+    assert result.error > TOLERANCE and result.relaxed
+    assert sim.volume_fraction() <= 0.78
+
+
+def test_bad_input_names_the_field():
+    sim = packing(64, 3, fraction_max=0.7)
+    for kwargs, field in [({"pressure": -1.0}, "pressure"), ({"pressure": math.nan}, "pressure"),
+                          ({"pressure": 0}, "pressure"), ({"pressure": "1e5"}, "pressure"),
+                          ({"path": "down"}, "path"), ({"tolerance": 0.0}, "tolerance"),
+                          ({"tolerance": 1.0}, "tolerance"), ({"ftol": -1e-9}, "ftol"),
+                          ({"max_steps": 0}, "max_steps"), ({"max_trials": 2.5}, "max_trials"),
+                          ({"max_strain": 0.5}, "max_strain"),
+                          ({"first_strain": 0.05}, "first_strain"),
+                          ({"max_volume_fraction": 1.0}, "max_volume_fraction")]:
+        args = {"pressure": 1e5, **kwargs}
+        with pytest.raises(ValueError, match=rf"^{field}: "):
+            reach_pressure(sim, args.pop("pressure"), **args)
+    with pytest.raises(ValueError, match=r"^sim: "):
+        reach_pressure("not a simulation", 1e5)
+    with pytest.raises(ConfigError, match=r"^Relaxation.pressure_tolerance: "):
+        Relaxation(pressure_tolerance=-0.1)
+    with pytest.raises(ConfigError, match=r"^Relaxation.pressure_path: "):
+        Relaxation(pressure_path="sideways")
+
+
+# ---- finding (d): V_s against confining pressure and rubber fraction -----------------------
+
+
+@pytest.fixture(scope="module")
+def velocity_table():
+    """V_s = sqrt(G/ρ_bulk) of glass, 40 % and pure rubber at 0.3 and 0.6 MPa (N = 100)."""
+    study = _mixture_study((0.0, 0.4, 1.0), (3e5, 6e5))
+    out = {}
+    for sample in samples(study):
+        _, states = states_at_pressures(sample)
+        for target, snapshot in states:
+            row = probe_state(sample.probe, snapshot)
+            assert snapshot["target"]["target_converged"], snapshot["target"]["target_reason"]
+            assert row["relaxed"] and row["response_converged"]
+            phi = sample.rubber_fraction
+            rho = bulk_density(row["volume_fraction"], [1 - phi, phi], [2540.0, 1270.0])
+            out[phi, target] = float(shear_wave_velocity(row["shear_modulus"], rho))
+    return out
+
+
+@pytest.mark.slow
+def test_shear_wave_velocity_rises_with_pressure_and_falls_with_rubber(velocity_table):
+    """Finding (d) at N = 100 (docs/results.md, N = 256: glass 284 → 368 m/s, 40 % 67 → 98,
+    rubber 56 → 70 from 0.2 to 0.6 MPa): V_s rises with confining pressure for every
+    fraction, and at fixed pressure falls as the rubber fraction rises. The margins in the
+    quick run are 10–30 % in pressure and factors 1.2–4 across fractions, well above the
+    sample-to-sample scatter of G at this size (±30 %, i.e. ±15 % in V_s) only across
+    fractions; along pressure the test asks only for the sign."""
+    v = velocity_table
+    for phi in (0.0, 0.4, 1.0):
+        assert v[phi, 6e5] > v[phi, 3e5], (phi, v)
+    for p in (3e5, 6e5):
+        assert v[0.0, p] > v[0.4, p] > v[1.0, p], (p, v)
