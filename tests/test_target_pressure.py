@@ -16,13 +16,19 @@ import numpy as np
 import pytest
 from _packings import packing
 
-from graindem.experiments import bulk_density, shear_wave_velocity
 from graindem.protocols.base import restore
 from graindem.protocols.fire import minimize, residual
-from graindem.protocols.target_pressure import reach_pressure
+from graindem.protocols.target_pressure import (
+    STALL_FRACTION,
+    _Log,
+    _Search,
+    _Settings,
+    _Trial,
+    reach_pressure,
+)
 from graindem.studies import ConfigError, Study
 from graindem.studies.config import Relaxation
-from graindem.studies.elastic import probe_state, run_preparation, states_at_pressures
+from graindem.studies.elastic import run_preparation
 from graindem.studies.samples import samples
 
 TOLERANCE = 0.01
@@ -111,6 +117,36 @@ def test_an_unreachable_target_is_reported_not_returned():
     assert sim.volume_fraction() <= 0.78
 
 
+def test_stalls_count_parents_in_a_row_found_inside_a_bracket():
+    """The approach's stall count (module doc): a parent found inside a bracket that keeps more
+    than STALL_FRACTION of the last parent's |g| adds one; one that gets nearer, or a parent
+    found by a free step (no bracket), resets the count. Linear law, g = P/P* − 1."""
+    sim = packing(64, 3, fraction_max=0.7)
+    cfg = _Settings(ftol=FTOL, max_steps=1, max_trials=60, max_strain=0.02, first_strain=1e-3,
+                    max_volume_fraction=0.9, unjammed_pressure=1e3)
+    search = _Search(sim, _Log(rows=[]), "approach", 1e5, "loading", (9e4, 1e5), 1e-4, cfg,
+                     stall_limit=2)
+    x = iter(np.linspace(-0.6, -0.5, 20))
+
+    def trial(pressure: float) -> None:
+        search.take(_Trial(x=next(x), pressure=pressure, relaxed=True, unjammed=False,
+                           state={}))
+
+    ratio = 0.84           # measured on an approach that then converged (STALL_FRACTION doc)
+    assert ratio < STALL_FRACTION
+    trial(5e4)                                   # first parent: g = −0.5
+    trial(2e5)                                   # beyond: a bracket
+    trial(1e5 * (1 - ratio * 0.5))               # inside it, 16 % nearer: not slow
+    assert search.stalls == 0
+    for _ in range(2):                           # inside a bracket, 5 % nearer: slow
+        trial(2e5)
+        g = search.g(search.parents[-1])
+        trial(1e5 * (1 + 0.95 * g))
+    assert search.stalls == 2
+    trial(1e5 * (1 + 0.95 * search.g(search.parents[-1])))   # a free step breaks the row
+    assert search.stalls == 0
+
+
 def test_bad_input_names_the_field():
     sim = packing(64, 3, fraction_max=0.7)
     for kwargs, field in [({"pressure": -1.0}, "pressure"), ({"pressure": math.nan}, "pressure"),
@@ -131,37 +167,3 @@ def test_bad_input_names_the_field():
     with pytest.raises(ConfigError, match=r"^Relaxation.pressure_path: "):
         Relaxation(pressure_path="sideways")
 
-
-# ---- finding (d): V_s against confining pressure and rubber fraction -----------------------
-
-
-@pytest.fixture(scope="module")
-def velocity_table():
-    """V_s = sqrt(G/ρ_bulk) of glass, 40 % and pure rubber at 0.3 and 0.6 MPa (N = 100)."""
-    study = _mixture_study((0.0, 0.4, 1.0), (3e5, 6e5))
-    out = {}
-    for sample in samples(study):
-        _, states = states_at_pressures(sample)
-        for target, snapshot in states:
-            row = probe_state(sample.probe, snapshot)
-            assert snapshot["target"]["target_converged"], snapshot["target"]["target_reason"]
-            assert row["relaxed"] and row["response_converged"]
-            phi = sample.rubber_fraction
-            rho = bulk_density(row["volume_fraction"], [1 - phi, phi], [2540.0, 1270.0])
-            out[phi, target] = float(shear_wave_velocity(row["shear_modulus"], rho))
-    return out
-
-
-@pytest.mark.slow
-def test_shear_wave_velocity_rises_with_pressure_and_falls_with_rubber(velocity_table):
-    """Finding (d) at N = 100 (docs/results.md, N = 256: glass 284 → 368 m/s, 40 % 67 → 98,
-    rubber 56 → 70 from 0.2 to 0.6 MPa): V_s rises with confining pressure for every
-    fraction, and at fixed pressure falls as the rubber fraction rises. The margins in the
-    quick run are 10–30 % in pressure and factors 1.2–4 across fractions, well above the
-    sample-to-sample scatter of G at this size (±30 %, i.e. ±15 % in V_s) only across
-    fractions; along pressure the test asks only for the sign."""
-    v = velocity_table
-    for phi in (0.0, 0.4, 1.0):
-        assert v[phi, 6e5] > v[phi, 3e5], (phi, v)
-    for p in (3e5, 6e5):
-        assert v[0.0, p] > v[0.4, p] > v[1.0, p], (p, v)

@@ -18,7 +18,7 @@ parent's exact state. A given state on the wrong side (above P* for loading) is 
 over by an *approach*: the same search in the other direction, for a relaxed state within a
 factor 10 of P* on the parent's side (P*/10 … P* for loading, aiming at 0.7 P*); should it
 fail (its bracket narrowing below 1e-4 in ln ν, or two parents in a row found inside a
-bracket coming less than 25 % nearer in g: P jumps across the window), by jumps of
+bracket coming less than 10 % nearer in g: P jumps across the window), by jumps of
 ``max_strain`` against the path until a state fit to be a parent is reached. So the state
 returned was reached from the given one by relaxed jumps against the path, then a monotone
 sequence of relaxed jumps along it: a quasi-static loading (as an oedometer test loads its
@@ -135,8 +135,13 @@ APPROACH_STALLS = 2
 that keep more than :data:`STALL_FRACTION` of the last parent's |g|: the parent creeps towards
 a point where P jumps across the window."""
 
-STALL_FRACTION = 0.75
-"""See :data:`APPROACH_STALLS`."""
+STALL_FRACTION = 0.9
+"""See :data:`APPROACH_STALLS`. A parent found by a free step (no bracket) breaks the row. Not
+lower: approaching 0.14 MPa from above, frictional glass (N = 256, μ = 0.5, Hertz) found two
+parents inside brackets keeping 0.32 and then 0.84 of |g| before a trial was accepted; at 0.75
+the second counted as slow, and a second slow one would have abandoned an approach on its way
+in for jumps of ``max_strain`` into the unjammed packing. A true creep is still caught by
+:data:`APPROACH_RESOLUTION` once the bracket closes."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -392,9 +397,10 @@ class _Search:
         not bound the trials of the new one on a path-dependent P(ν), and is forgotten), or,
         beyond P_c or unrelaxed, as the bound if nearer the parent than the last."""
         if self.parent_like(t):
-            if self.beyond is not None:   # found inside a bracket: did it get much nearer?
-                slow = abs(self.g(t)) > STALL_FRACTION * abs(self.g(self.parents[-1]))
-                self.stalls = self.stalls + 1 if slow else 0
+            # found inside a bracket: did it get much nearer? (a free step resets the count)
+            slow = self.beyond is not None and \
+                abs(self.g(t)) > STALL_FRACTION * abs(self.g(self.parents[-1]))
+            self.stalls = self.stalls + 1 if slow else 0
             self.last_step = t.x - self.parents[-1].x if self.parents else 0.0
             self.parents = [*self.parents[-1:], t]
             self.beyond, self.widths = None, []
