@@ -25,6 +25,12 @@ use crate::neighbor::{NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 /// Particles per parallel task.
 const CHUNK: usize = 64;
 
+/// How many particles ahead of the one it evaluates [`pair_pass`] asks for its partners' data.
+/// A partner is mostly a near neighbour in the internal order, but a few percent of them lie
+/// far away along the space-filling curve and miss every cache; evaluating one particle takes
+/// ~100 ns, so a few particles ahead hides a main-memory latency.
+const PREFETCH_AHEAD: usize = 3;
+
 /// Read-only inputs of a force pass, in the internal order of the neighbour list.
 pub struct ForceInputs<'a> {
     pub position: &'a [Vec3],
@@ -172,6 +178,12 @@ impl SlotWriter {
         }
     }
 
+    /// Prefetches the cache line of slot `at`.
+    #[inline(always)]
+    fn prefetch(self, at: usize) {
+        prefetch_line(self.ptr.wrapping_add(at * self.stride));
+    }
+
     /// Writes the force (and, with a stride of 2, the torque) of slot `at`.
     #[inline(always)]
     fn write(self, at: usize, force: Vec3, torque: Vec3) {
@@ -183,6 +195,60 @@ impl SlotWriter {
             if self.stride == 2 {
                 self.ptr.add(at * 2 + 1).write(torque);
             }
+        }
+    }
+}
+
+/// Hints the processor to load the cache line at `p` (no effect on any result; any address is
+/// allowed, since a prefetch never faults).
+#[inline(always)]
+fn prefetch_line<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch only hints the cache; it never dereferences the address.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(p.cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// [`prefetch_line`] of `v[i]`.
+#[inline(always)]
+fn prefetch<T>(v: &[T], i: usize) {
+    prefetch_line(v.as_ptr().wrapping_add(i));
+}
+
+/// Prefetches what [`own_pairs`] will read of the partners of particle `a` and the mirror slots
+/// it will write.
+#[inline(always)]
+fn prefetch_partners<T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    list: &NeighborList,
+    slots: SlotWriter,
+    a: usize,
+) {
+    let single = inp.table.n_materials() == 1;
+    for e in list.of(a) {
+        let b = e.j as usize;
+        prefetch(inp.position, b);
+        prefetch(inp.velocity, b);
+        prefetch(inp.radius, b);
+        prefetch(inp.inv_radius, b);
+        if T::ACTIVE {
+            prefetch(inp.angular_velocity, b);
+        }
+        if !single {
+            prefetch(inp.material, b);
+        }
+        if let (true, Some((dv, dw))) = (PREDICTED, inp.damping) {
+            prefetch(dv, b);
+            if T::ACTIVE {
+                prefetch(dw, b);
+            }
+        }
+        if e.slot != INTRA {
+            slots.prefetch(e.slot as usize);
         }
     }
 }
@@ -294,6 +360,9 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
         for m in 0..f.len() {
+            if lo + m + PREFETCH_AHEAD < n {
+                prefetch_partners::<T, PREDICTED>(inp, list, slots, lo + m + PREFETCH_AHEAD);
+            }
             let len = list.of(lo + m).len();
             let xk = if T::ACTIVE {
                 &mut xi[at..at + len]
