@@ -112,10 +112,14 @@ fn main() {
     )
     .expect("valid scene");
     sim.ensure_forces().expect("stable");
+    let list = sim.neighbors().expect("a contact law builds a list");
     println!(
-        "set-up of N = {n} done in {:.1} s (pid {})",
+        "set-up of N = {n} done in {:.1} s (pid {}): {:.3} pairs and {:.3} mirror slots per \
+         particle",
         t_setup.elapsed().as_secs_f64(),
-        std::process::id()
+        std::process::id(),
+        list.pair_count() as f64 / n as f64,
+        list.slot_count() as f64 / n as f64
     );
     let per = 1e9 / (n as f64 * steps as f64);
     for _ in 0..runs {
