@@ -118,10 +118,13 @@ def test_amplitude_scan_shows_the_plateau_and_its_end(static_snapshot):
     gl, gu = df["shear_modulus_loading"].to_numpy(), df["shear_modulus_unloading"].to_numpy()
     # Plateau: two decades of amplitude within 1 %.
     assert g[1] == pytest.approx(g[0], rel=1e-2)
-    # Departure: at 1e-2 the modulus has left the plateau by more than twice that, and from
-    # 1e-3 on loading and unloading differ (contacts open, close and slide).
+    # Departure: at 1e-2 the modulus has left the plateau by more than twice that, and loading
+    # and unloading differ (contacts open, close and slide). Where between 1e-5 and 1e-2 the
+    # first irreversible change comes is a property of the realization: over seeds 1, 2, 3, 41
+    # and two internal orders (whose round-off gives different prepared packings) |G_l/G_u − 1|
+    # at 1e-3 ranged from 0.3 % to 190 %, at 1e-2 from 9 % to 1100 %.
     assert abs(g[3] / g[0] - 1) > 2e-2
-    assert abs(gl[2] / gu[2] - 1) > 1e-2
+    assert abs(gl[3] / gu[3] - 1) > 1e-2
     assert df["bulk_modulus"].is_nan().all()
 
 

@@ -13,6 +13,21 @@
 
 use std::time::Instant;
 
+/// Resident set size and its peak so far, in bytes, from `/proc/self/status`.
+fn resident() -> (f64, f64) {
+    let status = std::fs::read_to_string("/proc/self/status").expect("procfs");
+    let kib = |key: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .expect("a VmRSS and a VmHWM line")
+            * 1024.0
+    };
+    (kib("VmRSS:"), kib("VmHWM:"))
+}
+
 /// CPU time (user + system, all threads) of this process in seconds, from `/proc/self/stat`.
 fn cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").expect("procfs");
@@ -57,6 +72,7 @@ fn main() {
     let steps: u64 = args[4].parse().expect("step count");
     let runs: u32 = args.get(5).map_or(1, |r| r.parse().expect("run count"));
     let t_setup = Instant::now();
+    let (rss_before, _) = resident();
     let mass = radius
         .iter()
         .map(|r| 2540.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
@@ -113,13 +129,16 @@ fn main() {
     .expect("valid scene");
     sim.ensure_forces().expect("stable");
     let list = sim.neighbors().expect("a contact law builds a list");
+    let (rss, peak) = resident();
     println!(
         "set-up of N = {n} done in {:.1} s (pid {}): {:.3} pairs and {:.3} mirror slots per \
-         particle",
+         particle; resident memory {:.0} B per particle more than before the set-up (peak {:.0})",
         t_setup.elapsed().as_secs_f64(),
         std::process::id(),
         list.pair_count() as f64 / n as f64,
-        list.slot_count() as f64 / n as f64
+        list.slot_count() as f64 / n as f64,
+        (rss - rss_before) / n as f64,
+        (peak - rss_before) / n as f64,
     );
     let per = 1e9 / (n as f64 * steps as f64);
     for _ in 0..runs {
