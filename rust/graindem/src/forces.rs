@@ -31,6 +31,11 @@ const CHUNK: usize = 64;
 /// ~100 ns, so a few particles ahead hides a main-memory latency.
 const PREFETCH_AHEAD: usize = 3;
 
+/// Fewest particles for which [`pair_pass`] prefetches. Below, a partner's data is almost always
+/// still in cache from the particles before it, and the prefetch loop only adds instructions (6 %
+/// more per particle-step at N = 4096, counted by callgrind).
+const PREFETCH_MIN_PARTICLES: usize = 8192;
+
 /// Read-only inputs of a force pass, in the internal order of the neighbour list.
 pub struct ForceInputs<'a> {
     pub position: &'a [Vec3],
@@ -349,6 +354,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         (0..chunks).map(|_| <&mut [Vec3]>::default()).collect()
     };
     let slots = SlotWriter::new(mirrors);
+    let prefetching = n >= PREFETCH_MIN_PARTICLES;
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         let (lo, hi) = bounds(c);
@@ -360,7 +366,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
         for m in 0..f.len() {
-            if lo + m + PREFETCH_AHEAD < n {
+            if prefetching && lo + m + PREFETCH_AHEAD < n {
                 prefetch_partners::<T, PREDICTED>(inp, list, slots, lo + m + PREFETCH_AHEAD);
             }
             let len = list.of(lo + m).len();
