@@ -92,7 +92,7 @@ def elastic_tensor(sim: Simulation, *, rtol: float = 1e-10, max_iter: int = 0) -
         sim: a periodic simulation with a contact law and no fixed particles or bonds.
         rtol: relative residual |g − H q|/|g| at which each of the six solves stops.
         max_iter: largest number of matrix–vector products per solve (0: 20 per degree of
-            freedom).
+            freedom, at least 50 000).
     """
     if not isinstance(sim, Simulation):
         raise ValueError(f"sim: = {sim!r} is not a graindem.Simulation")

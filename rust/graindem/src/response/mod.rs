@@ -38,6 +38,13 @@ use hessian::Hessian;
 use network::Network;
 use system::{SolveReport, System};
 
+/// Fewest matrix–vector products a solve is allowed by default. Restarted GMRES on a small,
+/// barely rigid frictional network can need more than 20 per degree of freedom: a glass
+/// packing of 100 spheres (75 after the rattlers) at 0.3 MPa needed 10140 products, against the
+/// 9000 that rule gave. A product costs microseconds at that size, so the floor costs nothing
+/// where it is not needed; at large N the per-degree-of-freedom rule is the larger.
+pub const MIN_PRODUCTS: usize = 50_000;
+
 /// A 6×6 stiffness in Voigt notation [stress].
 pub type Voigt = [[f64; 6]; 6];
 
@@ -46,7 +53,8 @@ pub type Voigt = [[f64; 6]; 6];
 pub struct ResponseParams {
     /// Relative residual |g − H q|/|g| at which a solve stops.
     pub rtol: f64,
-    /// Largest number of matrix–vector products per solve; 0 means 20 per degree of freedom.
+    /// Largest number of matrix–vector products per solve; 0 means 20 per degree of freedom, and
+    /// at least [`MIN_PRODUCTS`].
     pub max_iter: usize,
 }
 
@@ -177,7 +185,7 @@ impl Simulation {
             let h = Hessian::assemble(&net);
             let sys = System::new(&h.matrix, h.translations());
             let max_iter = if params.max_iter == 0 {
-                60 * sys.nodes().max(1)
+                (60 * sys.nodes()).max(MIN_PRODUCTS)
             } else {
                 params.max_iter
             };
