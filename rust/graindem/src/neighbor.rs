@@ -9,28 +9,20 @@
 //! fractional coordinates so that a sheared box works too; with few particles, or a box too small
 //! for three cells a side, all pairs are tested.
 //!
-//! Internal order. At each build the particles are sorted along a Hilbert curve through the
-//! domain (ties by particle id): their coordinates, on one scale for all three axes, are points
-//! of a 2^21-a-side grid, and the curve visits that grid's points face to face, so consecutive
-//! particles are spatial neighbours and a run of consecutive particles is a compact region. The
-//! force pass then walks memory nearly in order whatever the size of the scene, and a block of
-//! [`BLOCK`] consecutive particles has few pairs with other blocks (0.76–0.80 mirror slots per
-//! particle in a dense packing, against 0.91–0.99 with the Morton order of the cells used
-//! before, whose jumps left blocks ragged). The caller keeps the particle arrays in this order
-//! ([`spatial_order`] returns the permutation) and translates back to particle ids at its
-//! boundary.
+//! Internal order. At each build the particles are sorted by the Morton index of their cell (ties
+//! by particle id), so that the particles of a cell, and mostly those of neighbouring cells, sit
+//! next to each other in memory: the force pass then walks memory nearly in order whatever the
+//! size of the scene. The caller keeps the particle arrays in this order ([`spatial_order`]
+//! returns the permutation) and translates back to particle ids at its boundary.
 //!
 //! Each pair {a, b} belongs to the particle with the smaller id, a: it is listed once, among a's
 //! entries (sorted by the id of b), with the image of b (branch vector l = x_a − x_b + h·image)
-//! and the index of a slot among b's *mirror slots* when b lies in another block. The force pass
-//! evaluates the pair from a and adds the result to a's sum; the opposite force goes directly to
-//! b when both are in one block, else into that slot, and b adds its slots in the order of its
-//! partners' ids. So every pair is evaluated once and every slot is written by exactly one pair.
-//! Each particle's sum runs in an order fixed by the list (its block's pairs in list order, then
-//! its mirror slots by partner id), which does not depend on the number of threads. It does
-//! depend on the internal order (which pairs share a block, and in which order a block adds
-//! them), so the round-off of a run follows the build schedule: a restart rebuilds the same
-//! order from the saved reference positions and continues bit for bit.
+//! and the index of a slot among b's *mirror slots*. The force pass evaluates the pair from a,
+//! adds the result to a's sum and writes the opposite force into that slot; b then adds its slots
+//! in the order of its partners' ids. So every pair is evaluated once, every slot is written by
+//! exactly one pair, and each particle's sum runs in a fixed order (own pairs by partner id, then
+//! mirror slots by partner id) that depends neither on the internal order, nor on when the list
+//! was built, nor on the number of threads.
 
 use rayon::prelude::*;
 
@@ -89,11 +81,9 @@ enum Search {
     Cells {
         dims: [usize; 3],
         periodic: bool,
-        /// The particles (internal indices) of cell c (x fastest) are
-        /// `members[cell_start[c]..cell_start[c + 1]]`.
-        cell_start: Vec<u32>,
-        members: Vec<u32>,
-        /// The cell of each particle (internal index).
+        /// For every cell (x fastest), the range of internal indices of its particles.
+        start: Vec<u32>,
+        end: Vec<u32>,
         cell_of: Vec<u32>,
     },
 }
@@ -107,7 +97,6 @@ pub struct SpatialOrder {
     range: f64,
 }
 
-/// Spreads the low 21 bits of `v` to every third bit.
 fn interleave(v: u64) -> u64 {
     let mut x = v & 0x1f_ffff;
     x = (x | x << 32) & 0x1f00000000ffff;
@@ -117,42 +106,8 @@ fn interleave(v: u64) -> u64 {
     (x | x << 2) & 0x1249249249249249
 }
 
-/// Bits per axis of the grid [`hilbert`] orders (2^21 points a side, a 63-bit index).
-const CURVE_BITS: u32 = 21;
-
-/// Index of the grid point `x` (each coordinate below 2^[`CURVE_BITS`]) along the Hilbert curve
-/// through that grid (J. Skilling, "Programming the Hilbert curve", AIP Conf. Proc. 707, 381
-/// (2004): axes to transposed index, then the transposed bits interleaved). Consecutive indices
-/// are neighbouring points, so that, unlike the Morton (Z) order, the curve never jumps.
-fn hilbert(mut x: [u32; 3]) -> u64 {
-    let top = 1u32 << (CURVE_BITS - 1);
-    let mut q = top;
-    while q > 1 {
-        let p = q - 1;
-        for i in 0..3 {
-            if x[i] & q != 0 {
-                x[0] ^= p;
-            } else {
-                let t = (x[0] ^ x[i]) & p;
-                x[0] ^= t;
-                x[i] ^= t;
-            }
-        }
-        q >>= 1;
-    }
-    x[1] ^= x[0];
-    x[2] ^= x[1];
-    let mut t = 0;
-    let mut q = top;
-    while q > 1 {
-        if x[2] & q != 0 {
-            t ^= q - 1;
-        }
-        q >>= 1;
-    }
-    interleave((x[0] ^ t) as u64) << 2
-        | interleave((x[1] ^ t) as u64) << 1
-        | interleave((x[2] ^ t) as u64)
+fn morton(c: [usize; 3]) -> u64 {
+    interleave(c[0] as u64) | interleave(c[1] as u64) << 1 | interleave(c[2] as u64) << 2
 }
 
 fn bounding_box(position: &[Vec3]) -> (Vec3, Vec3) {
@@ -165,9 +120,9 @@ fn bounding_box(position: &[Vec3]) -> (Vec3, Vec3) {
     (lo, hi)
 }
 
-/// The order in which the particles should be stored for the next build: along the Hilbert
-/// curve (module doc), then by id. `ids[k]` is the id of the particle at index k. Fails when a
-/// periodic box is narrower than twice the interaction range 2 r_max + skin.
+/// The order in which the particles should be stored for the next build: by Morton index of
+/// their cell, then by id. `ids[k]` is the id of the particle at index k. Fails when a periodic
+/// box is narrower than twice the interaction range 2 r_max + skin.
 pub fn spatial_order(
     position: &[Vec3],
     radius: &[f64],
@@ -183,7 +138,7 @@ pub fn spatial_order(
         s.sort_unstable_by_key(|&k| ids[k as usize]);
         s
     };
-    let (dims, periodic, coords, extent): ([usize; 3], bool, Vec<Vec3>, [f64; 3]) = match boundary {
+    let (dims, periodic, coords): ([usize; 3], bool, Vec<Vec3>) = match boundary {
         Boundary::Periodic(b) => {
             check_box_width(b, range)?;
             let w = b.perpendicular_widths();
@@ -207,7 +162,6 @@ pub fn spatial_order(
                 dims,
                 true,
                 position.par_iter().map(|x| b.fractional(x)).collect(),
-                [w[0], w[1], w[2]],
             )
         }
         Boundary::Open => {
@@ -240,7 +194,7 @@ pub fn spatial_order(
                     s
                 })
                 .collect();
-            (dims, false, coords, [ext[0], ext[1], ext[2]])
+            (dims, false, coords)
         }
     };
     let cell = |s: &Vec3| {
@@ -251,71 +205,37 @@ pub fn spatial_order(
         }
         c
     };
-    let point = curve_point(&extent);
     let mut keys: Vec<(u64, u32, u32)> = coords
         .par_iter()
         .enumerate()
-        .map(|(k, s)| (hilbert(point(s)), ids[k], k as u32))
+        .map(|(k, s)| (morton(cell(s)), ids[k], k as u32))
         .collect();
     keys.par_sort_unstable();
-    let source: Vec<u32> = keys.iter().map(|k| k.2).collect();
-    let linear = |c: [usize; 3]| ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u32;
-    let cell_of: Vec<u32> = source
-        .par_iter()
-        .map(|&k| linear(cell(&coords[k as usize])))
-        .collect();
-    // Counting sort of the particles by cell.
     let n_cells = dims[0] * dims[1] * dims[2];
-    let mut cell_start = vec![0u32; n_cells + 1];
-    for &c in &cell_of {
-        cell_start[c as usize + 1] += 1;
-    }
-    for c in 0..n_cells {
-        cell_start[c + 1] += cell_start[c];
-    }
-    let mut fill = cell_start[..n_cells].to_vec();
-    let mut members = vec![0u32; n];
-    for (place, &c) in cell_of.iter().enumerate() {
-        members[fill[c as usize] as usize] = place as u32;
-        fill[c as usize] += 1;
+    let mut start = vec![0u32; n_cells];
+    let mut end = vec![0u32; n_cells];
+    let mut cell_of = vec![0u32; n];
+    let linear = |c: [usize; 3]| ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u32;
+    let source: Vec<u32> = keys.iter().map(|k| k.2).collect();
+    for (place, &k) in source.iter().enumerate() {
+        let c = linear(cell(&coords[k as usize]));
+        cell_of[place] = c;
+        if place == 0 || cell_of[place - 1] != c {
+            start[c as usize] = place as u32;
+        }
+        end[c as usize] = place as u32 + 1;
     }
     Ok(SpatialOrder {
         source,
         search: Search::Cells {
             dims,
             periodic,
-            cell_start,
-            members,
+            start,
+            end,
             cell_of,
         },
         range,
     })
-}
-
-/// Maps coordinates in [0, 1]³ of a domain of the given extents onto the grid of the Hilbert
-/// curve, with one scale for all axes (the curve's cube spans the widest extent, so that the
-/// curve is not stretched along any axis) and the axes from the narrowest to the widest (the
-/// curve fills the first half of its cube before the second, so a box half as wide along one
-/// axis is a contiguous half of the curve, and likewise a quarter along two).
-fn curve_point(extent: &[f64; 3]) -> impl Fn(&Vec3) -> [u32; 3] {
-    let widest = extent.iter().cloned().fold(0.0, f64::max);
-    let mut axes = [0usize, 1, 2];
-    axes.sort_by(|&a, &b| extent[a].total_cmp(&extent[b]));
-    let side = (1u64 << CURVE_BITS) as f64;
-    let scale = axes.map(|a| {
-        if widest > 0.0 {
-            extent[a] / widest * side
-        } else {
-            0.0
-        }
-    });
-    move |s: &Vec3| {
-        let mut x = [0u32; 3];
-        for (q, &a) in axes.iter().enumerate() {
-            x[q] = ((s[a].clamp(0.0, 1.0) * scale[q]) as u32).min((1 << CURVE_BITS) - 1);
-        }
-        x
-    }
 }
 
 /// Refuses a periodic box whose narrowest perpendicular width does not exceed twice the
@@ -484,17 +404,12 @@ impl NeighborList {
                         Search::Cells {
                             dims,
                             periodic,
-                            cell_start,
-                            members,
+                            start,
+                            end,
                             cell_of,
                         } => for_each_cell_near(dims, *periodic, cell_of[k], |c| {
-                            let cell = &members[cell_start[c] as usize..cell_start[c + 1] as usize];
-                            out.extend(
-                                cell.iter()
-                                    .map(|&j| j as usize)
-                                    .filter(|&j| j != k)
-                                    .filter_map(|j| test(k, j)),
-                            );
+                            let (s, e) = (start[c] as usize, end[c] as usize);
+                            out.extend((s..e).filter(|&j| j != k).filter_map(|j| test(k, j)));
                         }),
                     }
                     out[before..].sort_unstable_by_key(|e| ids[e.0 as usize]);
@@ -892,80 +807,6 @@ mod tests {
             })
             .collect();
         assert_eq!(pairs, vec![(0, 1)]);
-    }
-
-    /// The curve at level k visits the 8^k subcubes of the grid face to face: sorted by their
-    /// index, the corners of the subcubes form a path of unit steps through all of them.
-    #[test]
-    fn the_hilbert_index_walks_the_grid_in_unit_steps() {
-        for k in 1..=4u32 {
-            let side = 1u32 << k;
-            let scale = 1u32 << (CURVE_BITS - k);
-            let mut points: Vec<(u64, [u32; 3])> = Vec::new();
-            for x in 0..side {
-                for y in 0..side {
-                    for z in 0..side {
-                        points.push((hilbert([x * scale, y * scale, z * scale]), [x, y, z]));
-                    }
-                }
-            }
-            points.sort_unstable();
-            assert!(
-                points.windows(2).all(|w| w[0].0 < w[1].0),
-                "indices distinct"
-            );
-            for w in points.windows(2) {
-                let step: u32 = (0..3).map(|a| w[0].1[a].abs_diff(w[1].1[a])).sum();
-                assert_eq!(step, 1, "level {k}: {:?} then {:?}", w[0].1, w[1].1);
-            }
-        }
-    }
-
-    /// A box twice as wide along two axes as along the third is half the curve's cube, which
-    /// the curve fills before the other half: sorted by their index, the centres of the
-    /// curve's subcubes inside the box form a path of unit steps through all of them, whichever
-    /// axis is the narrow one.
-    #[test]
-    fn a_box_half_as_wide_along_one_axis_is_a_contiguous_half_of_the_curve() {
-        let k = 3;
-        let side = 1usize << k;
-        for narrow in 0..3 {
-            let mut extent = [2.0; 3];
-            extent[narrow] = 1.0;
-            let point = curve_point(&extent);
-            let mut points = Vec::new();
-            for i in 0..side {
-                for j in 0..side {
-                    for l in 0..side / 2 {
-                        let mut c = [i, j];
-                        let mut cell = [0usize; 3];
-                        cell[narrow] = l;
-                        let others: Vec<usize> = (0..3).filter(|&a| a != narrow).collect();
-                        for (q, &a) in others.iter().enumerate() {
-                            cell[a] = std::mem::take(&mut c[q]);
-                        }
-                        // Centre of the subcube, in units of the box along each axis.
-                        let s = Vec3::from_fn(|a, _| {
-                            (cell[a] as f64 + 0.5) * 2.0 / side as f64 / extent[a]
-                        });
-                        points.push((hilbert(point(&s)), cell));
-                    }
-                }
-            }
-            points.sort_unstable();
-            assert!(
-                points.windows(2).all(|w| w[0].0 < w[1].0),
-                "indices distinct"
-            );
-            for w in points.windows(2) {
-                let step: usize = (0..3).map(|a| w[0].1[a].abs_diff(w[1].1[a])).sum();
-                assert_eq!(
-                    step, 1,
-                    "narrow axis {narrow}: {:?} then {:?}",
-                    w[0].1, w[1].1
-                );
-            }
-        }
     }
 
     #[test]
