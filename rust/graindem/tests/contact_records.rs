@@ -10,12 +10,10 @@
 
 mod common;
 
-use common::lattice_scene;
-use graindem::contact::{
-    Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
-};
+use common::{lattice_scene, single_material};
+use graindem::contact::{Attraction, ContactModel, NormalModel, PairParams, TangentialModel};
 use graindem::periodic_box::Boundary;
-use graindem::{Simulation, StepParams};
+use graindem::StepParams;
 
 #[test]
 fn recorded_contacts_are_the_touching_pairs_in_id_order() {
@@ -39,15 +37,7 @@ fn recorded_contacts_are_the_touching_pairs_in_id_order() {
         threads: 2,
         ..StepParams::default()
     };
-    let mut sim = Simulation::new(
-        init,
-        boundary,
-        PairTable::single(params).expect("table"),
-        Some(model),
-        Vec::new(),
-        step,
-    )
-    .expect("scene");
+    let mut sim = single_material(init, boundary, params, model, step);
     sim.run(200).expect("run");
     let Boundary::Periodic(b) = sim.boundary().clone() else {
         unreachable!("the lattice scene is periodic")

@@ -11,10 +11,8 @@
 
 mod common;
 
-use common::lattice_scene;
-use graindem::contact::{
-    Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
-};
+use common::{lattice_scene, single_material};
+use graindem::contact::{Attraction, ContactModel, NormalModel, PairParams, TangentialModel};
 use graindem::integrate::Integrator;
 use graindem::{Mat3, Simulation, StepParams, Vec3};
 
@@ -64,15 +62,7 @@ fn run(case: Case, threads: usize) -> Simulation {
         tangential: case.tangential,
         attraction: Attraction::Allowed,
     };
-    let mut sim = Simulation::new(
-        init,
-        boundary,
-        PairTable::single(params).expect("table"),
-        Some(model),
-        Vec::new(),
-        step,
-    )
-    .expect("scene");
+    let mut sim = single_material(init, boundary, params, model, step);
     let mut l = Mat3::from_diagonal(&Vec3::new(-2e-4, 1e-4, 1e-4));
     l[(0, 1)] = 3e-4;
     sim.set_velocity_gradient(l).expect("gradient");

@@ -60,6 +60,25 @@ pub fn two_spheres(
     .expect("valid two-sphere scene")
 }
 
+/// A scene of one material (pair parameters `params`) without bonds.
+pub fn single_material(
+    init: ParticlesInit,
+    boundary: Boundary,
+    params: PairParams,
+    model: ContactModel,
+    step: StepParams,
+) -> Simulation {
+    Simulation::new(
+        init,
+        boundary,
+        PairTable::single(params).expect("valid pair table"),
+        Some(model),
+        Vec::new(),
+        step,
+    )
+    .expect("valid scene")
+}
+
 /// A frictionless contact model.
 pub fn frictionless(normal: NormalModel, attraction: Attraction) -> ContactModel {
     ContactModel {
