@@ -1,7 +1,8 @@
 """The qualitative findings of the thesis on small samples with fixed seeds (chapters 5–6).
 
 (a) linear law (§5.3.3): B* rises with ν for every μ; at fixed ν, G* falls as μ rises
-    (among frictional packings: μ = 0 has no tangential springs);
+    (among frictional packings: μ = 0 has no tangential springs); against F_v the B* curves
+    of the frictional μ collapse and the G* curves do not;
 (b) Hertz law (§5.4.3): B ∝ P^b and G ∝ P^g with exponents near 1/3–1/2;
 (c) glass–rubber mixtures (§6.2): at fixed ν the pressure, B and G fall as the rubber
     fraction rises.
@@ -81,6 +82,10 @@ def test_shear_modulus_falls_with_friction_at_fixed_volume_fraction(friction_tab
         assert len(g) == 2 and g[1] < g[0], (nu, g)
 
 
+FRICTIONAL_STATES = (0.80, 0.77, 0.74, 0.71, 0.68)
+"""Five states, so that the two friction curves overlap over most of their F_v range."""
+
+
 @pytest.fixture(scope="module")
 def frictional_table(tmp_path_factory) -> pl.DataFrame:
     """Frictional packings only, μ = 0.1 and 1: the only friction values the thesis names are
@@ -90,15 +95,48 @@ def frictional_table(tmp_path_factory) -> pl.DataFrame:
         contact={"law": "linear", "max_overlap_fraction": 0.8},
         packing={"particles": 216}, prepare={"phases": _phases(4000, 0.82)},
         probe={"relaxation": {"max_steps": 20000}},
-        sweep={"friction": [0.1, 1.0], "volume_fraction": list(FRICTION_STATES), "seeds": [1]})
+        sweep={"friction": [0.1, 1.0], "volume_fraction": list(FRICTIONAL_STATES), "seeds": [1]})
     return _run(study, tmp_path_factory)
 
 
 def test_shear_modulus_falls_with_friction_among_frictional_packings(frictional_table):
-    for nu in FRICTION_STATES:
+    for nu in FRICTIONAL_STATES:
         at = frictional_table.filter((pl.col("volume_fraction") - nu).abs() < 1e-3)
         g = at.sort("friction")["shear_modulus_star"].to_numpy()
         assert len(g) == 2 and g[1] < g[0], (nu, g)
+
+
+def _spread(curves: list[np.ndarray]) -> float:
+    """The mean over abscissae of (max − min)/mean across the curves (one row per curve)."""
+    y = np.array(curves)
+    return float(np.mean((y.max(axis=0) - y.min(axis=0)) / y.mean(axis=0)))
+
+
+def _spreads(table: pl.DataFrame, modulus: str) -> tuple[float, float]:
+    """The spread of ``modulus`` across μ against ν (the probed states, common to every μ) and
+    against F_v (each curve interpolated linearly at five abscissae spanning the F_v range all
+    curves share)."""
+    curves = [part.sort("volume_fraction") for _, part in table.group_by("friction")]
+    fabric = [c["fabric_trace"].to_numpy() for c in curves]
+    at = np.linspace(max(f.min() for f in fabric), min(f.max() for f in fabric), 5)
+    against_nu = _spread([c[modulus].to_numpy() for c in curves])
+    against_fv = _spread([np.interp(at, f, c[modulus].to_numpy())
+                          for f, c in zip(fabric, curves, strict=True)])
+    return against_nu, against_fv
+
+
+def test_bulk_modulus_collapses_on_fabric_and_shear_modulus_does_not(frictional_table):
+    """Thesis Figs. 5.4b–5.5b: against F_v the B* curves of all μ fall on one (F_v carries the
+    μ-dependence of B* through the coordination), the G* curves do not (sliding and tangential
+    springs act in shear at fixed fabric). Two orderings, no fitted tolerance: F_v must bring
+    the μ curves of B* closer than ν does, and G*'s spread against F_v must stay at least twice
+    B*'s. Measured on seeds 0, 1, 2 at this size: B* spreads 6.5–11 % against ν and 3.3–5.6 %
+    against F_v (at most 0.51 of the ν spread), G* 17–30 % against F_v (3.0–7.2 times B*'s);
+    seed 1 gives 0.114, 0.042 and 0.302 (docs/results.md)."""
+    b_nu, b_fv = _spreads(frictional_table, "bulk_modulus_star")
+    _, g_fv = _spreads(frictional_table, "shear_modulus_star")
+    assert b_fv < b_nu, (b_fv, b_nu)
+    assert g_fv > 2.0 * b_fv, (g_fv, b_fv)
 
 
 # ---- (b) Hertz law, power laws of the pressure -------------------------------------------
