@@ -21,6 +21,7 @@ use crate::contact::tangential::{self, TangentialLaw};
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{NeighborList, BLOCK, INTRA, ZERO_IMAGE};
+use crate::region::Tail;
 
 /// Particles per parallel task.
 const CHUNK: usize = 64;
@@ -356,7 +357,9 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let slots = SlotWriter::new(mirrors);
     let prefetching = n >= PREFETCH_MIN_PARTICLES;
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
+    let tail = Tail::new(chunks);
     let run = |(c, ((f, t), xi)): Piece<'_>| {
+        tail.start();
         let (lo, hi) = bounds(c);
         let mut rec = BlockRecords::new(record, (list.offsets()[hi] - list.offsets()[lo]) as usize);
         let mut summary = CLEAN;
@@ -389,6 +392,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             rec.close_particle();
             summary = summary.merge(w);
         }
+        tail.finish();
         (summary, rec)
     };
     let blocks: Vec<(PassSummary, BlockRecords)> = force

@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use crate::error::{invalid, Result};
 use crate::forces::Mirrors;
 use crate::math::{Mat3, Vec3};
+use crate::region::Tail;
 
 /// The integration scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -172,6 +173,7 @@ impl Sweep<'_> {
         let dw = pieces(with_damping.then_some(a.damping.1), CHUNK, count);
         let s = *self;
         let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        let tail = Tail::new(count);
         let chunks: Vec<ChunkReport> = a
             .position
             .par_chunks_mut(CHUNK)
@@ -186,6 +188,7 @@ impl Sweep<'_> {
             .zip(dv.into_par_iter().zip(dw.into_par_iter()))
             .enumerate()
             .map(|(c, (((((x, v), w), (f, t)), mut r), (mut dv, mut dw)))| {
+                tail.start();
                 let lo = c * CHUNK;
                 let mut out = ChunkReport {
                     worst: 0.0,
@@ -258,6 +261,7 @@ impl Sweep<'_> {
                         }
                     }
                 }
+                tail.finish();
                 out
             })
             .collect();

@@ -33,6 +33,7 @@ pub mod neighbor;
 pub mod particles;
 pub mod periodic_box;
 pub mod reduce;
+mod region;
 pub mod response;
 pub mod simulation;
 mod workspace;
