@@ -17,12 +17,15 @@
 //!
 //! Each pair {a, b} belongs to the particle with the smaller id, a: it is listed once, among a's
 //! entries (sorted by the id of b), with the image of b (branch vector l = x_a − x_b + h·image)
-//! and the index of a slot among b's *mirror slots*. The force pass evaluates the pair from a,
-//! adds the result to a's sum and writes the opposite force into that slot; b then adds its slots
-//! in the order of its partners' ids. So every pair is evaluated once, every slot is written by
-//! exactly one pair, and each particle's sum runs in a fixed order (own pairs by partner id, then
-//! mirror slots by partner id) that depends neither on the internal order, nor on when the list
-//! was built, nor on the number of threads.
+//! and, when b lies in another [`BLOCK`], the index of a slot among b's *mirror slots*. The force
+//! pass evaluates the pair from a and adds the result to a's sum; the opposite force goes
+//! directly to b when both are in one block, else into that slot, and b adds its slots in the
+//! order of its partners' ids. So every pair is evaluated once and every slot is written by
+//! exactly one pair. Each particle's sum runs in an order fixed by the list (its block's pairs
+//! in list order, then its mirror slots by partner id), which does not depend on the number of
+//! threads. It does depend on the internal order (which pairs share a block, and in which order
+//! a block adds them), so the round-off of a run follows the build schedule: a restart rebuilds
+//! the same order from the saved reference positions and continues bit for bit.
 
 use rayon::prelude::*;
 
@@ -97,6 +100,7 @@ pub struct SpatialOrder {
     range: f64,
 }
 
+/// Spreads the low 21 bits of `v` to every third bit.
 fn interleave(v: u64) -> u64 {
     let mut x = v & 0x1f_ffff;
     x = (x | x << 32) & 0x1f00000000ffff;
@@ -106,6 +110,7 @@ fn interleave(v: u64) -> u64 {
     (x | x << 2) & 0x1249249249249249
 }
 
+/// Morton (Z-order) index of cell `c`: the bits of its three coordinates interleaved, x lowest.
 fn morton(c: [usize; 3]) -> u64 {
     interleave(c[0] as u64) | interleave(c[1] as u64) << 1 | interleave(c[2] as u64) << 2
 }
