@@ -26,18 +26,31 @@ impl ContactGeometry {
     /// when they do not overlap.
     #[inline(always)]
     pub fn new(branch: Vec3, ri: f64, rj: f64) -> Option<Self> {
-        let sum = ri + rj;
         let d2 = branch.norm_squared();
-        if d2 >= sum * sum || d2 == 0.0 {
-            return None;
-        }
+        Self::touches(d2, ri, rj).then(|| Self::unchecked(branch, d2, ri, rj))
+    }
+
+    /// Whether spheres of radii `ri`, `rj` whose centres lie |l|² = `d2` apart overlap (coincident
+    /// centres do not count: they have no normal).
+    #[inline(always)]
+    pub fn touches(d2: f64, ri: f64, rj: f64) -> bool {
+        let sum = ri + rj;
+        !(d2 >= sum * sum || d2 == 0.0)
+    }
+
+    /// The formulas of [`ContactGeometry::new`] without its test, for `d2` = |`branch`|²: the
+    /// values are meaningless unless [`ContactGeometry::touches`] holds. The pair kernel
+    /// evaluates several pairs at once this way and discards the ones that do not touch.
+    #[inline(always)]
+    pub fn unchecked(branch: Vec3, d2: f64, ri: f64, rj: f64) -> Self {
+        let sum = ri + rj;
         let dist = d2.sqrt();
-        Some(ContactGeometry {
+        ContactGeometry {
             normal: branch * (1.0 / dist),
             overlap: sum - dist,
             d_eff: 4.0 * ri * rj / sum,
             branch,
-        })
+        }
     }
 
     /// δ̇ = −(v_i − v_j)·n for the relative centre velocity `v_ij` (thesis §3.2.1).

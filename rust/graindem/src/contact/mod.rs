@@ -13,6 +13,7 @@
 pub mod geometry;
 pub mod hertz;
 pub mod linear;
+pub mod pair;
 pub mod pair_table;
 pub mod tangential;
 

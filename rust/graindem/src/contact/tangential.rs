@@ -87,7 +87,59 @@ pub struct TangentialUpdate {
     pub sliding: bool,
 }
 
-/// Advances the spring `xi` by one step and returns the tangential force on i.
+/// The spring and force of one step before Coulomb's limit is applied.
+#[derive(Debug, Clone, Copy)]
+pub struct Trial {
+    /// ξ turned into the tangent plane and advanced by v_slip Δt (m).
+    pub spring: Vec3,
+    /// f_t = −k_t ξ − γ_t v_damp (N).
+    pub force: Vec3,
+    /// Whether |f_t| exceeds μ_s max(f_n, 0).
+    pub slides: bool,
+}
+
+/// The elastic trial of [`update`]: `xi` rotated into the plane normal to `n`, advanced by
+/// `v_slip` over `dt`, and the force it exerts with the dashpot on `v_damp`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn trial(
+    xi: &Vec3,
+    n: &Vec3,
+    v_slip: &Vec3,
+    v_damp: &Vec3,
+    kt: f64,
+    p: &PairParams,
+    f_n: f64,
+    dt: f64,
+) -> Trial {
+    let mut spring = rotate_into_plane(xi, n);
+    spring += v_slip * dt;
+    let force = -(spring * kt) - v_damp * p.tangential_damping;
+    let limit = p.friction_static * f_n.max(0.0);
+    Trial {
+        spring,
+        force,
+        slides: force.norm_squared() > limit * limit,
+    }
+}
+
+/// A sliding contact (thesis §3.2.4): the trial force scaled to μ_d max(f_n, 0), and the
+/// spring that, with the dashpot on `v_damp`, exerts that force (unchanged when k_t = 0).
+/// Returns (spring, force).
+#[inline(always)]
+pub fn slip(t: &Trial, v_damp: &Vec3, kt: f64, p: &PairParams, f_n: f64) -> (Vec3, Vec3) {
+    let fmag = t.force.norm_squared().sqrt();
+    let slide = t.force * (p.friction_dynamic * f_n.max(0.0) / fmag);
+    let spring = if kt > 0.0 {
+        -(slide + v_damp * p.tangential_damping) / kt
+    } else {
+        t.spring
+    };
+    (spring, slide)
+}
+
+/// Advances the spring `xi` by one step and returns the tangential force on i: [`trial`], then
+/// [`slip`] where the trial force exceeds Coulomb's limit.
 ///
 /// `v_slip` is the tangential contact-point velocity over the step (it increments ξ),
 /// `v_damp` the one the dashpot sees (the same unless the integrator predicts velocities),
@@ -104,28 +156,16 @@ pub fn update(
     f_n: f64,
     dt: f64,
 ) -> TangentialUpdate {
-    let mut spring = rotate_into_plane(xi, n);
-    spring += v_slip * dt;
-    let force = -(spring * kt) - v_damp * p.tangential_damping;
-    let limit = p.friction_static * f_n.max(0.0);
-    let f2 = force.norm_squared();
-    if f2 > limit * limit {
-        let fmag = f2.sqrt();
-        let slide = force * (p.friction_dynamic * f_n.max(0.0) / fmag);
-        if kt > 0.0 {
-            spring = -(slide + v_damp * p.tangential_damping) / kt;
-        }
-        *xi = spring;
-        TangentialUpdate {
-            force: slide,
-            sliding: true,
-        }
+    let t = trial(xi, n, v_slip, v_damp, kt, p, f_n, dt);
+    let (spring, force) = if t.slides {
+        slip(&t, v_damp, kt, p, f_n)
     } else {
-        *xi = spring;
-        TangentialUpdate {
-            force,
-            sliding: false,
-        }
+        (t.spring, t.force)
+    };
+    *xi = spring;
+    TangentialUpdate {
+        force,
+        sliding: t.slides,
     }
 }
 

@@ -13,11 +13,18 @@
 //! predicted velocities, so these choices are made once per step; a frictionless scene never
 //! touches springs or torques. On request the first sweep records every touching pair (for
 //! measurements and checkpoints).
+//!
+//! With friction and a processor with AVX2, the first sweep evaluates a block's touching pairs
+//! several at a time (`lanes.rs`); otherwise, and whenever it records, one by one
+//! (`own_pairs`). Both call `contact::pair`, and add in the same order: the same bits.
+
+mod lanes;
 
 use rayon::prelude::*;
 
 use crate::contact::geometry::ContactGeometry;
-use crate::contact::tangential::{self, TangentialLaw};
+use crate::contact::pair::{self, Kinematics};
+use crate::contact::tangential::TangentialLaw;
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{NeighborList, BLOCK, INTRA, ZERO_IMAGE};
@@ -294,6 +301,39 @@ fn at<T: Copy>(v: &[T], i: usize) -> T {
     unsafe { *v.get_unchecked(i) }
 }
 
+/// The velocities the pair {a, b} (internal indices) of branch vector `branch` sees.
+#[inline(always)]
+fn kinematics<T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    a: usize,
+    b: usize,
+    branch: Vec3,
+) -> Kinematics {
+    let affine = match &inp.velocity_gradient {
+        Some(l) => l * branch,
+        None => Vec3::zeros(),
+    };
+    let velocity = at(inp.velocity, a) - at(inp.velocity, b) + affine;
+    let (ra, rb) = (at(inp.radius, a), at(inp.radius, b));
+    let spin = |w: &[Vec3]| {
+        if T::ACTIVE {
+            at(w, a) * ra + at(w, b) * rb
+        } else {
+            Vec3::zeros()
+        }
+    };
+    let own_spin = spin(inp.angular_velocity);
+    let damping = match inp.damping {
+        Some((dv, dw)) if PREDICTED => (at(dv, a) - at(dv, b) + affine, spin(dw)),
+        _ => (velocity, own_spin),
+    };
+    Kinematics {
+        velocity,
+        spin: own_spin,
+        damping,
+    }
+}
+
 /// Splits `v` into consecutive pieces of the given lengths.
 fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
     let mut out = Vec::new();
@@ -368,29 +408,35 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         if T::ACTIVE {
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
-        for m in 0..f.len() {
-            if prefetching && lo + m + PREFETCH_AHEAD < n {
-                prefetch_partners::<T, PREDICTED>(inp, list, slots, lo + m + PREFETCH_AHEAD);
-            }
-            let len = list.of(lo + m).len();
-            let xk = if T::ACTIVE {
-                &mut xi[at..at + len]
-            } else {
-                &mut []
-            };
-            at += len;
+        if T::ACTIVE && !record && lanes::available() {
             let block = Block { lo, f, t };
-            let w = own_pairs::<N, T, PREDICTED>(
-                inp,
-                list,
-                m,
-                xk,
-                block,
-                slots,
-                record.then_some(&mut rec.records),
-            );
-            rec.close_particle();
-            summary = summary.merge(w);
+            summary =
+                lanes::block_pairs::<N, T, PREDICTED>(inp, list, xi, block, slots, prefetching);
+        } else {
+            for m in 0..f.len() {
+                if prefetching && lo + m + PREFETCH_AHEAD < n {
+                    prefetch_partners::<T, PREDICTED>(inp, list, slots, lo + m + PREFETCH_AHEAD);
+                }
+                let len = list.of(lo + m).len();
+                let xk = if T::ACTIVE {
+                    &mut xi[at..at + len]
+                } else {
+                    &mut []
+                };
+                at += len;
+                let block = Block { lo, f, t };
+                let w = own_pairs::<N, T, PREDICTED>(
+                    inp,
+                    list,
+                    m,
+                    xk,
+                    block,
+                    slots,
+                    record.then_some(&mut rec.records),
+                );
+                rec.close_particle();
+                summary = summary.merge(w);
+            }
         }
         tail.finish();
         (summary, rec)
@@ -517,8 +563,8 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let xa = inp.position[a];
     let ra = inp.radius[a];
     let inv_ra = inp.inv_radius[a];
-    let va = inp.velocity[a];
-    let wa = inp.angular_velocity[a];
+    // Stands in for the spring a frictionless pair does not have (the law never touches it).
+    let mut no_spring = Vec3::zeros();
     let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
     let Block { lo, f, t } = block;
     for (q, e) in list.of(a).iter().enumerate() {
@@ -560,50 +606,26 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             Some(p) => p,
             None => inp.table.get(inp.material[a], at(inp.material, b)),
         };
-        let affine = match &inp.velocity_gradient {
-            Some(l) => l * branch,
-            None => Vec3::zeros(),
-        };
-        let v_ab = va - at(inp.velocity, b) + affine;
-        let v_damp = match inp.damping {
-            Some((dv, _)) if PREDICTED => dv[a] - at(dv, b) + affine,
-            _ => v_ab,
-        };
-        let mut f_n = N::force(params, g.overlap, g.overlap_rate(&v_damp), g.d_eff);
-        if inp.attraction == Attraction::Clamped {
-            f_n = f_n.max(0.0);
-        }
-        let mut force = g.normal * f_n;
-        let (mut torque_a, mut torque_b) = (Vec3::zeros(), Vec3::zeros());
-        if T::ACTIVE {
-            let n = g.normal;
-            let tangential_part = |v: Vec3| v - n * v.dot(&n);
-            let w = inp.angular_velocity;
-            let spin = wa * ra + at(w, b) * rb;
-            let v_slip = tangential_part(v_ab - spin.cross(&n));
-            let v_td = match inp.damping {
-                Some((_, dw)) if PREDICTED => {
-                    let spin_d = dw[a] * ra + at(dw, b) * rb;
-                    tangential_part(v_damp - spin_d.cross(&n))
-                }
-                _ => v_slip,
-            };
-            let kt = T::stiffness(params, g.overlap, g.d_eff);
-            let u = tangential::update(
-                &mut springs[q],
-                &n,
-                &v_slip,
-                &v_td,
-                kt,
-                params,
-                f_n,
-                inp.slip_dt,
-            );
-            force += u.force;
-            let arm = n.cross(&u.force);
-            torque_a = -arm * ra;
-            torque_b = -arm * rb;
-        }
+        let k = kinematics::<T, PREDICTED>(inp, a, b, branch);
+        let pair::Outcome {
+            force,
+            torque_a,
+            torque_b,
+            normal_force: f_n,
+        } = pair::evaluate::<N, T, PREDICTED>(
+            params,
+            &g,
+            &k,
+            ra,
+            rb,
+            if T::ACTIVE {
+                &mut springs[q]
+            } else {
+                &mut no_spring
+            },
+            inp.attraction,
+            inp.slip_dt,
+        );
         if e.slot == INTRA {
             f[b - lo] -= force;
             if T::ACTIVE {

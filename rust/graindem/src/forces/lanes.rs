@@ -1,0 +1,487 @@
+//! The first sweep over one block, [`LANES`] touching pairs at a time.
+//!
+//! A block's pairs are contiguous in the neighbour list. They are read in order; those that do
+//! not touch are settled at once (nothing of theirs enters a sum), and the inputs of the next
+//! [`LANES`] touching ones, whichever particles own them, are gathered into one lane each of a
+//! set of arrays. One loop, which the compiler turns into vector instructions, takes every lane
+//! through `contact::pair` up to Coulomb's test; the few pairs that slide are finished lane by
+//! lane. The results are then added in list order, exactly as `own_pairs` adds them one by one.
+//! Each pair sees the same IEEE operations and every sum runs in the same order, so the bits
+//! are the same (`tests/lane_kernel_parity.rs`).
+//!
+//! Without friction a pair costs too little for the gathers to pay, and with the two-lane
+//! vectors of baseline x86-64 they never do; the pass then keeps to one by one (measurements in
+//! `docs/decisions.md`).
+
+use super::{at, kinematics, prefetch_partners, Block, ForceInputs, PassSummary, SlotWriter};
+use crate::contact::geometry::ContactGeometry;
+use crate::contact::pair::{self, Kinematics};
+use crate::contact::tangential::{TangentialLaw, Trial};
+use crate::contact::{NormalLaw, PairParams};
+use crate::math::Vec3;
+use crate::neighbor::{NeighborList, INTRA, ZERO_IMAGE};
+
+/// Pairs evaluated side by side: two AVX2 registers of `f64`.
+pub const LANES: usize = 8;
+
+/// One `f64` per lane.
+type Lane = [f64; LANES];
+
+/// One vector per lane, component by component.
+#[derive(Debug, Clone, Copy, Default)]
+struct Lane3([Lane; 3]);
+
+impl Lane3 {
+    #[inline(always)]
+    fn get(&self, l: usize) -> Vec3 {
+        Vec3::new(self.0[0][l], self.0[1][l], self.0[2][l])
+    }
+
+    #[inline(always)]
+    fn set(&mut self, l: usize, v: Vec3) {
+        self.0[0][l] = v.x;
+        self.0[1][l] = v.y;
+        self.0[2][l] = v.z;
+    }
+}
+
+/// [`PairParams`], one set per lane.
+#[derive(Debug, Clone, Copy, Default)]
+struct LaneParams {
+    stiffness: Lane,
+    damping: Lane,
+    tangential_stiffness: Lane,
+    tangential_damping: Lane,
+    friction_static: Lane,
+    friction_dynamic: Lane,
+}
+
+impl LaneParams {
+    #[inline(always)]
+    fn get(&self, l: usize) -> PairParams {
+        PairParams {
+            stiffness: self.stiffness[l],
+            damping: self.damping[l],
+            tangential_stiffness: self.tangential_stiffness[l],
+            tangential_damping: self.tangential_damping[l],
+            friction_static: self.friction_static[l],
+            friction_dynamic: self.friction_dynamic[l],
+        }
+    }
+
+    #[inline(always)]
+    fn set(&mut self, l: usize, p: &PairParams) {
+        self.stiffness[l] = p.stiffness;
+        self.damping[l] = p.damping;
+        self.tangential_stiffness[l] = p.tangential_stiffness;
+        self.tangential_damping[l] = p.tangential_damping;
+        self.friction_static[l] = p.friction_static;
+        self.friction_dynamic[l] = p.friction_dynamic;
+    }
+}
+
+/// What [`kernel`] reads: per lane, the branch vector and its square, the radii, the
+/// kinematics, the spring and the pair's parameters.
+#[derive(Debug, Clone, Copy, Default)]
+struct Inputs {
+    branch: Lane3,
+    /// |l|².
+    d2: Lane,
+    ra: Lane,
+    rb: Lane,
+    velocity: Lane3,
+    spin: Lane3,
+    damping_velocity: Lane3,
+    damping_spin: Lane3,
+    spring: Lane3,
+    params: LaneParams,
+}
+
+/// What [`kernel`] writes: per lane, the overlap, the force on a, both torques and the
+/// advanced spring.
+#[derive(Debug, Clone, Copy, Default)]
+struct Outputs {
+    overlap: Lane,
+    force: Lane3,
+    torque_a: Lane3,
+    torque_b: Lane3,
+    spring: Lane3,
+    /// What Coulomb's limit needs, for the pairs that slide.
+    stick: LaneStick,
+}
+
+/// [`pair::Stick`] without its trial spring (that is `Outputs::spring` until the limit is
+/// applied), one per lane.
+#[derive(Debug, Clone, Copy, Default)]
+struct LaneStick {
+    normal: Lane3,
+    normal_force: Lane,
+    trial_force: Lane3,
+    damping_velocity: Lane3,
+    tangential_stiffness: Lane,
+}
+
+/// Every lane of `i` through [`pair::evaluate`], with Coulomb's limit applied afterwards, lane
+/// by lane, to the pairs that slide (few do in a dense packing, and computing the sliding force
+/// in every lane would cost four divisions and a root).
+#[inline(always)]
+fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
+    i: &Inputs,
+    inp: &ForceInputs<'_>,
+    o: &mut Outputs,
+) {
+    let mut sliding = [false; LANES];
+    for l in 0..LANES {
+        let branch = i.branch.get(l);
+        let (ra, rb) = (i.ra[l], i.rb[l]);
+        let g = ContactGeometry::unchecked(branch, i.d2[l], ra, rb);
+        let k = Kinematics {
+            velocity: i.velocity.get(l),
+            spin: i.spin.get(l),
+            damping: (i.damping_velocity.get(l), i.damping_spin.get(l)),
+        };
+        let s = pair::stick::<N, T, PREDICTED>(
+            &i.params.get(l),
+            &g,
+            &k,
+            &i.spring.get(l),
+            inp.attraction,
+            inp.slip_dt,
+        );
+        let out = pair::outcome::<T>(&s, s.trial.force, ra, rb);
+        o.overlap[l] = g.overlap;
+        o.force.set(l, out.force);
+        if T::ACTIVE {
+            o.torque_a.set(l, out.torque_a);
+            o.torque_b.set(l, out.torque_b);
+            o.spring.set(l, s.trial.spring);
+            sliding[l] = s.trial.slides;
+            o.stick.normal.set(l, s.normal);
+            o.stick.normal_force[l] = s.normal_force;
+            o.stick.trial_force.set(l, s.trial.force);
+            o.stick.damping_velocity.set(l, s.damping_velocity);
+            o.stick.tangential_stiffness[l] = s.tangential_stiffness;
+        }
+    }
+    if T::ACTIVE {
+        for l in 0..LANES {
+            if sliding[l] {
+                slide_lane::<T>(i, o, l);
+            }
+        }
+    }
+}
+
+/// Lane `l` of `o` for a pair that slides: `tangential::slip`'s spring and force.
+#[inline(never)]
+fn slide_lane<T: TangentialLaw>(i: &Inputs, o: &mut Outputs, l: usize) {
+    let s = pair::Stick {
+        normal: o.stick.normal.get(l),
+        normal_force: o.stick.normal_force[l],
+        trial: Trial {
+            spring: o.spring.get(l),
+            force: o.stick.trial_force.get(l),
+            slides: true,
+        },
+        damping_velocity: o.stick.damping_velocity.get(l),
+        tangential_stiffness: o.stick.tangential_stiffness[l],
+    };
+    let (spring, f_t) = pair::tangential::<T>(&s, &i.params.get(l));
+    let out = pair::outcome::<T>(&s, f_t, i.ra[l], i.rb[l]);
+    o.spring.set(l, spring);
+    o.force.set(l, out.force);
+    o.torque_a.set(l, out.torque_a);
+    o.torque_b.set(l, out.torque_b);
+}
+
+/// The running sums of the particle whose pairs are being added.
+struct Sums {
+    /// Internal index of the particle.
+    a: usize,
+    force: Vec3,
+    torque: Vec3,
+    summary: PassSummary,
+}
+
+impl Sums {
+    /// Adds the sums to particle `a` of `block` and moves on to the next particle.
+    #[inline(always)]
+    fn close<T: TangentialLaw>(&mut self, block: &mut Block<'_>) {
+        let m = self.a - block.lo;
+        block.f[m] += self.force;
+        let mut finite = self.force.iter().all(|v| v.is_finite());
+        if T::ACTIVE {
+            block.t[m] += self.torque;
+            finite &= self.torque.iter().all(|v| v.is_finite());
+        }
+        self.summary.finite &= finite;
+        self.force = Vec3::zeros();
+        self.torque = Vec3::zeros();
+        self.a += 1;
+    }
+}
+
+/// Whether this processor runs [`block_pairs`]. It needs AVX2: with the two-lane vectors of
+/// baseline x86-64 the gathers cost more than the arithmetic saves, and the pass evaluates pairs
+/// one by one instead. The pass also keeps to one by one without friction, where a pair costs
+/// a root and two divisions and the gathers again cost more than they save.
+pub(super) fn available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The own pairs of every particle of `block` (as `own_pairs` evaluates them one particle
+/// after the other, without records): sums into the block's forces and torques, opposite
+/// forces into the block or the mirror slots, springs (the block's, in list order) advanced.
+/// Only where [`available`] holds.
+pub(super) fn block_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    list: &NeighborList,
+    springs: &mut [Vec3],
+    block: Block<'_>,
+    slots: SlotWriter,
+    prefetching: bool,
+) -> PassSummary {
+    assert!(available());
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the processor has AVX2 (asserted above).
+    unsafe {
+        block_pairs_avx2::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    unreachable!()
+}
+
+/// [`lane_sweep`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn block_pairs_avx2<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    list: &NeighborList,
+    springs: &mut [Vec3],
+    block: Block<'_>,
+    slots: SlotWriter,
+    prefetching: bool,
+) -> PassSummary {
+    lane_sweep::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+}
+
+/// The body of [`block_pairs`], inlined into the function compiled for the vector unit.
+///
+/// Pairs that do not touch are settled as the list is read (their spring and mirror slot set
+/// to zero; nothing of theirs enters a sum), so the lanes hold touching pairs only, in list
+/// order. Each batch is gathered while the one before it is evaluated, so that the kernel's
+/// vector loads do not wait on the gather's scalar stores (a load that spans several pending
+/// stores cannot be forwarded from them).
+#[inline(always)]
+fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    list: &NeighborList,
+    springs: &mut [Vec3],
+    mut block: Block<'_>,
+    slots: SlotWriter,
+    prefetching: bool,
+) -> PassSummary {
+    let hi = block.lo + block.f.len();
+    let mut reader = Reader {
+        list,
+        first: list.offsets()[block.lo] as usize,
+        next: 0,
+        end: (list.offsets()[hi] - list.offsets()[block.lo]) as usize,
+        owner: block.lo,
+        prefetching,
+        worst: 0.0,
+    };
+    let mut sets = [Inputs::default(); 2];
+    if inp.table.n_materials() == 1 {
+        for set in &mut sets {
+            for l in 0..LANES {
+                set.params.set(l, inp.table.get(0, 0));
+            }
+        }
+    }
+    let mut pairs = [[(0usize, 0usize); LANES]; 2];
+    let mut counts = [0usize; 2];
+    let mut o = Outputs::default();
+    let mut sums = Sums {
+        a: block.lo,
+        force: Vec3::zeros(),
+        torque: Vec3::zeros(),
+        summary: super::CLEAN,
+    };
+    reader.ahead::<T, PREDICTED>(inp, slots, block.lo);
+    counts[0] = reader.gather::<T, PREDICTED>(inp, springs, slots, &mut sets[0], &mut pairs[0]);
+    let mut now = 0;
+    while counts[now] > 0 {
+        let next = 1 - now;
+        counts[next] =
+            reader.gather::<T, PREDICTED>(inp, springs, slots, &mut sets[next], &mut pairs[next]);
+        kernel::<N, T, PREDICTED>(&sets[now], inp, &mut o);
+        for (l, &(q, a)) in pairs[now][..counts[now]].iter().enumerate() {
+            while sums.a < a {
+                sums.close::<T>(&mut block);
+            }
+            scatter::<T>(
+                &o,
+                l,
+                q,
+                a,
+                &mut reader,
+                springs,
+                &mut block,
+                slots,
+                &mut sums,
+                inp,
+            );
+        }
+        now = next;
+    }
+    while sums.a < hi {
+        sums.close::<T>(&mut block);
+    }
+    sums.summary.worst = sums.summary.worst.max(reader.worst);
+    sums.summary
+}
+
+/// Reads a block's part of the neighbour list, pair by pair.
+struct Reader<'l> {
+    list: &'l NeighborList,
+    /// Index in the list of the block's first pair.
+    first: usize,
+    /// The block's next pair to read, and the number of its pairs.
+    next: usize,
+    end: usize,
+    /// The particle that owns the pair read last.
+    owner: usize,
+    prefetching: bool,
+    /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
+    worst: f64,
+}
+
+impl Reader<'_> {
+    /// Prefetches the partners of the particle `PREFETCH_AHEAD` after `a`, when prefetching.
+    #[inline(always)]
+    fn ahead<T: TangentialLaw, const PREDICTED: bool>(
+        &self,
+        inp: &ForceInputs<'_>,
+        slots: SlotWriter,
+        a: usize,
+    ) {
+        if self.prefetching && a + super::PREFETCH_AHEAD < inp.position.len() {
+            prefetch_partners::<T, PREDICTED>(inp, self.list, slots, a + super::PREFETCH_AHEAD);
+        }
+    }
+
+    /// Fills the lanes of `set` with the next touching pairs, noting in `pairs` each lane's
+    /// pair (its index in the block's springs) and owner; settles the pairs in between that do
+    /// not touch. Returns the number of lanes filled: fewer than [`LANES`] only at the end.
+    #[inline(always)]
+    fn gather<T: TangentialLaw, const PREDICTED: bool>(
+        &mut self,
+        inp: &ForceInputs<'_>,
+        springs: &mut [Vec3],
+        slots: SlotWriter,
+        set: &mut Inputs,
+        pairs: &mut [(usize, usize); LANES],
+    ) -> usize {
+        let offsets = self.list.offsets();
+        let entries = self.list.entries();
+        let mut l = 0;
+        while l < LANES && self.next < self.end {
+            let q = self.next;
+            self.next += 1;
+            while offsets[self.owner + 1] as usize <= self.first + q {
+                self.owner += 1;
+                self.ahead::<T, PREDICTED>(inp, slots, self.owner);
+            }
+            let (a, e) = (self.owner, entries[self.first + q]);
+            let b = e.j as usize;
+            let mut branch = at(inp.position, a) - at(inp.position, b);
+            if e.image() != ZERO_IMAGE {
+                branch += at(&inp.images[..], e.image() as usize);
+            }
+            let (ra, rb) = (at(inp.radius, a), at(inp.radius, b));
+            let d2 = branch.norm_squared();
+            if !ContactGeometry::touches(d2, ra, rb) {
+                if T::ACTIVE {
+                    springs[q] = Vec3::zeros();
+                }
+                if e.slot != INTRA {
+                    slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
+                }
+                if d2 == 0.0 {
+                    // Coincident centres: see `own_pairs`.
+                    let inv_r = at(inp.inv_radius, a).max(at(inp.inv_radius, b));
+                    self.worst = self.worst.max((ra + rb) * inv_r);
+                }
+                continue;
+            }
+            let k = kinematics::<T, PREDICTED>(inp, a, b, branch);
+            set.branch.set(l, branch);
+            set.d2[l] = d2;
+            set.ra[l] = ra;
+            set.rb[l] = rb;
+            set.velocity.set(l, k.velocity);
+            if T::ACTIVE {
+                set.spin.set(l, k.spin);
+                set.spring.set(l, at(springs, q));
+            }
+            if PREDICTED {
+                set.damping_velocity.set(l, k.damping.0);
+                set.damping_spin.set(l, k.damping.1);
+            }
+            if inp.table.n_materials() != 1 {
+                let p = inp.table.get(at(inp.material, a), at(inp.material, b));
+                set.params.set(l, p);
+            }
+            pairs[l] = (q, a);
+            l += 1;
+        }
+        l
+    }
+}
+
+/// Adds lane `l` of `o`, the result of the touching pair `q` (index in the block's springs) of
+/// particle `a`, as `own_pairs` adds a pair.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scatter<T: TangentialLaw>(
+    o: &Outputs,
+    l: usize,
+    q: usize,
+    a: usize,
+    reader: &mut Reader<'_>,
+    springs: &mut [Vec3],
+    block: &mut Block<'_>,
+    slots: SlotWriter,
+    sums: &mut Sums,
+    inp: &ForceInputs<'_>,
+) {
+    let e = reader.list.entries()[reader.first + q];
+    let b = e.j as usize;
+    let force = o.force.get(l);
+    let torque_b = o.torque_b.get(l);
+    if T::ACTIVE {
+        springs[q] = o.spring.get(l);
+    }
+    if e.slot == INTRA {
+        block.f[b - block.lo] -= force;
+        if T::ACTIVE {
+            block.t[b - block.lo] += torque_b;
+        }
+    } else {
+        slots.write(e.slot as usize, -force, torque_b);
+    }
+    let inv_r = at(inp.inv_radius, a).max(at(inp.inv_radius, b));
+    sums.summary.worst = sums.summary.worst.max(o.overlap[l] * inv_r);
+    sums.force += force;
+    if T::ACTIVE {
+        sums.torque += o.torque_a.get(l);
+    }
+}
