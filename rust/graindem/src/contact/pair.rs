@@ -1,11 +1,12 @@
 //! One contact's force, torques and spring update (thesis §3.2): the normal law on the overlap
 //! δ and its rate δ̇ = −v_d·n, f_n n, and with friction the tangential spring ξ advanced by the
 //! slip velocity of the contact point, v_s = (I − n n)(v − (r_a ω_a + r_b ω_b) × n), capped at
-//! Coulomb's limit (`tangential::update`); the torques are −r_a n × f_t on a and −r_b n × f_t on
+//! Coulomb's limit (`tangential::trial`, `tangential::slip`); the torques are −r_a n × f_t on a and −r_b n × f_t on
 //! b. Forces in N, torques in N·m, velocities in m/s.
 //!
-//! The force pass evaluates pairs one at a time or several at once (`forces::lanes`); both call
-//! [`evaluate`], so that they give the same bits.
+//! The force pass evaluates pairs one at a time ([`evaluate`]) or several at once
+//! (`forces::lanes`, which runs [`stick`] and [`outcome`] in every lane and [`coulomb`] in
+//! those that slide); both perform the same operations, so they give the same bits.
 
 use super::geometry::ContactGeometry;
 use super::tangential::{self, TangentialLaw, Trial};
@@ -118,7 +119,7 @@ pub fn outcome<T: TangentialLaw>(s: &Stick, f_t: Vec3, ra: f64, rb: f64) -> Outc
 /// The spring and tangential force of a pair evaluated as `s`: the trial's, or
 /// `tangential::slip`'s where the trial exceeds Coulomb's limit.
 #[inline(always)]
-pub fn tangential<T: TangentialLaw>(s: &Stick, p: &PairParams) -> (Vec3, Vec3) {
+pub fn coulomb<T: TangentialLaw>(s: &Stick, p: &PairParams) -> (Vec3, Vec3) {
     if T::ACTIVE && s.trial.slides {
         tangential::slip(
             &s.trial,
@@ -134,7 +135,7 @@ pub fn tangential<T: TangentialLaw>(s: &Stick, p: &PairParams) -> (Vec3, Vec3) {
 
 /// The force and torques of the touching pair of geometry `g` and radii `ra`, `rb`, advancing
 /// its `spring` over `dt` (s) when the tangential law is active: [`stick`], then
-/// [`tangential`] and [`outcome`].
+/// [`coulomb`] and [`outcome`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
@@ -148,7 +149,7 @@ pub fn evaluate<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     dt: f64,
 ) -> Outcome {
     let s = stick::<N, T, PREDICTED>(p, g, k, spring, attraction, dt);
-    let (xi, f_t) = tangential::<T>(&s, p);
+    let (xi, f_t) = coulomb::<T>(&s, p);
     if T::ACTIVE {
         *spring = xi;
     }

@@ -78,16 +78,8 @@ pub fn rotate_into_plane(xi: &Vec3, n: &Vec3) -> Vec3 {
     }
 }
 
-/// Result of one tangential update.
-#[derive(Debug, Clone, Copy)]
-pub struct TangentialUpdate {
-    /// Tangential force on i.
-    pub force: Vec3,
-    /// True when the Coulomb limit was reached this step.
-    pub sliding: bool,
-}
-
-/// The spring and force of one step before Coulomb's limit is applied.
+/// The spring and force of one step before Coulomb's limit is applied. A step of the law is
+/// [`trial`], then [`slip`] where the trial force exceeds the limit (`contact::pair`).
 #[derive(Debug, Clone, Copy)]
 pub struct Trial {
     /// ξ turned into the tangent plane and advanced by v_slip Δt (m).
@@ -98,8 +90,10 @@ pub struct Trial {
     pub slides: bool,
 }
 
-/// The elastic trial of [`update`]: `xi` rotated into the plane normal to `n`, advanced by
-/// `v_slip` over `dt`, and the force it exerts with the dashpot on `v_damp`.
+/// The elastic trial of one step: `xi` rotated into the plane normal to `n`, advanced by
+/// `v_slip` (the tangential contact-point velocity) over `dt`, and the force it exerts with the
+/// dashpot on `v_damp` (the same velocity unless the integrator predicts velocities); the limit
+/// uses max(f_n, 0) of the normal force `f_n`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn trial(
@@ -138,37 +132,6 @@ pub fn slip(t: &Trial, v_damp: &Vec3, kt: f64, p: &PairParams, f_n: f64) -> (Vec
     (spring, slide)
 }
 
-/// Advances the spring `xi` by one step and returns the tangential force on i: [`trial`], then
-/// [`slip`] where the trial force exceeds Coulomb's limit.
-///
-/// `v_slip` is the tangential contact-point velocity over the step (it increments ξ),
-/// `v_damp` the one the dashpot sees (the same unless the integrator predicts velocities),
-/// `f_n` the normal force (the limit uses max(f_n, 0)).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub fn update(
-    xi: &mut Vec3,
-    n: &Vec3,
-    v_slip: &Vec3,
-    v_damp: &Vec3,
-    kt: f64,
-    p: &PairParams,
-    f_n: f64,
-    dt: f64,
-) -> TangentialUpdate {
-    let t = trial(xi, n, v_slip, v_damp, kt, p, f_n, dt);
-    let (spring, force) = if t.slides {
-        slip(&t, v_damp, kt, p, f_n)
-    } else {
-        (t.spring, t.force)
-    };
-    *xi = spring;
-    TangentialUpdate {
-        force,
-        sliding: t.slides,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,16 +154,22 @@ mod tests {
         let mut xi = Vec3::zeros();
         let (dt, f_n) = (0.01, 1.0);
         for step in 1..=100 {
-            let u = update(&mut xi, &n, &v, &Vec3::zeros(), 2.0, &p, f_n, dt);
+            let t = trial(&xi, &n, &v, &Vec3::zeros(), 2.0, &p, f_n, dt);
+            let (spring, force) = if t.slides {
+                slip(&t, &Vec3::zeros(), 2.0, &p, f_n)
+            } else {
+                (t.spring, t.force)
+            };
+            xi = spring;
             let elastic = 2.0 * step as f64 * dt;
             if (elastic - 0.5).abs() < 1e-9 {
                 continue; // at the limit itself round-off decides
             } else if elastic < 0.5 {
-                assert!(!u.sliding);
-                assert!((u.force.y + elastic).abs() < 1e-12);
+                assert!(!t.slides);
+                assert!((force.y + elastic).abs() < 1e-12);
             } else {
-                assert!(u.sliding);
-                assert!((u.force.norm() - 0.5).abs() < 1e-12);
+                assert!(t.slides);
+                assert!((force.norm() - 0.5).abs() < 1e-12);
                 assert!((xi.norm() * 2.0 - 0.5).abs() < 1e-12);
             }
         }

@@ -186,7 +186,7 @@ fn slide_lane<T: TangentialLaw>(i: &Inputs, o: &mut Outputs, l: usize) {
         damping_velocity: o.stick.damping_velocity.get(l),
         tangential_stiffness: o.stick.tangential_stiffness[l],
     };
-    let (spring, f_t) = pair::tangential::<T>(&s, &i.params.get(l));
+    let (spring, f_t) = pair::coulomb::<T>(&s, &i.params.get(l));
     let out = pair::outcome::<T>(&s, f_t, i.ra[l], i.rb[l]);
     o.spring.set(l, spring);
     o.force.set(l, out.force);
@@ -239,7 +239,8 @@ pub(super) fn available() -> bool {
 /// The own pairs of every particle of `block` (as `own_pairs` evaluates them one particle
 /// after the other, without records): sums into the block's forces and torques, opposite
 /// forces into the block or the mirror slots, springs (the block's, in list order) advanced.
-/// Only where [`available`] holds.
+/// The pass calls it where [`available`] holds; elsewhere it gives the same bits, compiled for
+/// the baseline processor.
 pub(super) fn block_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
@@ -248,14 +249,14 @@ pub(super) fn block_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>
     slots: SlotWriter,
     prefetching: bool,
 ) -> PassSummary {
-    assert!(available());
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: the processor has AVX2 (asserted above).
-    unsafe {
-        block_pairs_avx2::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+    if available() {
+        // SAFETY: the processor has AVX2 (just checked).
+        return unsafe {
+            block_pairs_avx2::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+        };
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    unreachable!()
+    lane_sweep::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
 }
 
 /// [`lane_sweep`] compiled for AVX2.
