@@ -10,22 +10,15 @@
 
 mod common;
 
-use common::{lattice_scene, single_material};
-use graindem::contact::{Attraction, ContactModel, NormalModel, PairParams, TangentialModel};
+use common::{lattice_scene, single_material, LINEAR_FRICTIONAL};
+use graindem::contact::{Attraction, ContactModel, NormalModel, TangentialModel};
 use graindem::periodic_box::Boundary;
 use graindem::StepParams;
 
 #[test]
 fn recorded_contacts_are_the_touching_pairs_in_id_order() {
     let (init, boundary) = lattice_scene(7, 12, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
-    let params = PairParams {
-        stiffness: 1e5,
-        damping: 1e3,
-        tangential_stiffness: 2e4,
-        tangential_damping: 200.0,
-        friction_static: 0.5,
-        friction_dynamic: 0.4,
-    };
+    let params = LINEAR_FRICTIONAL;
     let model = ContactModel {
         normal: NormalModel::Linear,
         tangential: TangentialModel::Linear,

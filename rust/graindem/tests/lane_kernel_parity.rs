@@ -11,12 +11,12 @@
 
 mod common;
 
-use common::lattice_scene;
+use common::{assert_same_bits, lattice_scene, HERTZ_MINDLIN, LINEAR_FRICTIONAL};
 use graindem::contact::{
     Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
 };
 use graindem::integrate::Integrator;
-use graindem::{Mat3, SceneState, Simulation, StepParams, Vec3};
+use graindem::{Mat3, Simulation, StepParams, Vec3};
 
 const STEPS: u64 = 300;
 
@@ -27,45 +27,21 @@ fn scene(normal: NormalModel, integrator: Integrator) -> Simulation {
     }
     let (base, tangential, attraction) = match normal {
         NormalModel::Linear => (
-            PairParams {
-                stiffness: 1e5,
-                damping: 1e3,
-                tangential_stiffness: 2e4,
-                tangential_damping: 200.0,
-                friction_static: 0.5,
-                friction_dynamic: 0.4,
-            },
+            LINEAR_FRICTIONAL,
             TangentialModel::Linear,
             Attraction::Allowed,
         ),
-        NormalModel::Hertz => (
-            PairParams {
-                stiffness: 2.4167e4,
-                damping: 7000.0,
-                tangential_stiffness: 8.0 * 8.06e3,
-                tangential_damping: 1400.0,
-                friction_static: 0.3,
-                friction_dynamic: 0.3,
-            },
-            TangentialModel::Mindlin,
-            Attraction::Clamped,
-        ),
+        NormalModel::Hertz => (HERTZ_MINDLIN, TangentialModel::Mindlin, Attraction::Clamped),
     };
-    // A softer, less frictional second material.
-    let soft = PairParams {
-        stiffness: base.stiffness * 0.3,
-        tangential_stiffness: base.tangential_stiffness * 0.3,
-        friction_static: 0.2,
-        friction_dynamic: 0.15,
+    // A softer, less frictional second material, and the pair of one of each between them.
+    let scaled = |k: f64, mu_s: f64, mu_d: f64| PairParams {
+        stiffness: base.stiffness * k,
+        tangential_stiffness: base.tangential_stiffness * k,
+        friction_static: mu_s,
+        friction_dynamic: mu_d,
         ..base
     };
-    let mixed = PairParams {
-        stiffness: base.stiffness * 0.5,
-        tangential_stiffness: base.tangential_stiffness * 0.5,
-        friction_static: 0.25,
-        friction_dynamic: 0.2,
-        ..base
-    };
+    let (soft, mixed) = (scaled(0.3, 0.2, 0.15), scaled(0.5, 0.25, 0.2));
     let table = PairTable::new(2, vec![base, mixed, mixed, soft]).expect("valid table");
     let step = StepParams {
         dt: 0.01,
@@ -86,19 +62,6 @@ fn scene(normal: NormalModel, integrator: Integrator) -> Simulation {
     l[(0, 1)] = 3e-4;
     sim.set_velocity_gradient(l).expect("gradient");
     sim
-}
-
-fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
-    v.iter()
-        .map(|x| [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()])
-        .collect()
-}
-
-fn springs(s: &SceneState) -> Vec<(u32, u32, [u64; 3])> {
-    s.springs
-        .iter()
-        .map(|(i, j, x)| (*i, *j, bits(&[*x])[0]))
-        .collect()
 }
 
 #[test]
@@ -126,15 +89,6 @@ fn a_run_and_its_steps_one_by_one_give_identical_bits() {
             at_once.neighbor_builds() > 2,
             "{what}: the list was never rebuilt"
         );
-        assert_eq!(bits(&a.position), bits(&b.position), "{what}: positions");
-        assert_eq!(bits(&a.velocity), bits(&b.velocity), "{what}: velocities");
-        assert_eq!(
-            bits(&a.angular_velocity),
-            bits(&b.angular_velocity),
-            "{what}: angular velocities"
-        );
-        assert_eq!(bits(&a.force), bits(&b.force), "{what}: forces");
-        assert_eq!(bits(&a.torque), bits(&b.torque), "{what}: torques");
-        assert_eq!(springs(&a), springs(&b), "{what}: springs");
+        assert_same_bits(&a, &b, &what);
     }
 }

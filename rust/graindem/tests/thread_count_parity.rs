@@ -11,8 +11,8 @@
 
 mod common;
 
-use common::{lattice_scene, single_material};
-use graindem::contact::{Attraction, ContactModel, NormalModel, PairParams, TangentialModel};
+use common::{assert_same_bits, lattice_scene, single_material, HERTZ_MINDLIN, LINEAR_FRICTIONAL};
+use graindem::contact::{Attraction, ContactModel, NormalModel, TangentialModel};
 use graindem::integrate::Integrator;
 use graindem::{Mat3, Simulation, StepParams, Vec3};
 
@@ -31,23 +31,8 @@ fn run(case: Case, threads: usize) -> Simulation {
     // neighbour list is rebuilt many times.
     let (init, boundary) = lattice_scene(2024, 10, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
     let params = match case.normal {
-        NormalModel::Linear => PairParams {
-            stiffness: 1e5,
-            damping: 1e3,
-            tangential_stiffness: 2e4,
-            tangential_damping: 200.0,
-            friction_static: 0.5,
-            friction_dynamic: 0.4,
-        },
-        NormalModel::Hertz => PairParams {
-            stiffness: 2.4167e4,
-            damping: 7000.0,
-            // Mindlin factor kt = 8 G*, G* = G/(2(2 − ν)) = 8.06e3 for the 29 GPa glass
-            tangential_stiffness: 8.0 * 8.06e3,
-            tangential_damping: 1400.0,
-            friction_static: 0.3,
-            friction_dynamic: 0.3,
-        },
+        NormalModel::Linear => LINEAR_FRICTIONAL,
+        NormalModel::Hertz => HERTZ_MINDLIN,
     };
     let step = StepParams {
         dt: 0.01,
@@ -68,12 +53,6 @@ fn run(case: Case, threads: usize) -> Simulation {
     sim.set_velocity_gradient(l).expect("gradient");
     sim.run(500).expect("run");
     sim
-}
-
-fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
-    v.iter()
-        .map(|x| [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()])
-        .collect()
 }
 
 #[test]
@@ -110,31 +89,7 @@ fn one_two_and_three_threads_give_identical_bits() {
         assert!(!s.springs.is_empty(), "{case:?}: no tangential spring");
         for threads in [2, 3] {
             let other = run(case, threads).export_state();
-            let what = format!("{case:?}, {threads} threads");
-            assert_eq!(
-                bits(&s.position),
-                bits(&other.position),
-                "{what}: positions"
-            );
-            assert_eq!(
-                bits(&s.velocity),
-                bits(&other.velocity),
-                "{what}: velocities"
-            );
-            assert_eq!(
-                bits(&s.angular_velocity),
-                bits(&other.angular_velocity),
-                "{what}: angular velocities"
-            );
-            assert_eq!(bits(&s.force), bits(&other.force), "{what}: forces");
-            assert_eq!(bits(&s.torque), bits(&other.torque), "{what}: torques");
-            let springs = |st: &graindem::SceneState| -> Vec<(u32, u32, [u64; 3])> {
-                st.springs
-                    .iter()
-                    .map(|(i, j, x)| (*i, *j, bits(&[*x])[0]))
-                    .collect()
-            };
-            assert_eq!(springs(&s), springs(&other), "{what}: springs");
+            assert_same_bits(&s, &other, &format!("{case:?}, {threads} threads"));
         }
     }
 }

@@ -10,7 +10,7 @@
 
 use super::geometry::ContactGeometry;
 use super::tangential::{self, TangentialLaw, Trial};
-use super::{Attraction, NormalLaw, PairParams};
+use super::{Attraction, NormalLaw, PairForce, PairParams};
 use crate::math::Vec3;
 
 /// The velocities one contact sees.
@@ -25,22 +25,14 @@ pub struct Kinematics {
     pub damping: (Vec3, Vec3),
 }
 
-/// What a contact exerts: the force on a (−force on b) and the torques on a and b.
-#[derive(Debug, Clone, Copy)]
-pub struct Outcome {
-    pub force: Vec3,
-    pub torque_a: Vec3,
-    pub torque_b: Vec3,
-    /// The normal force f_n (after clamping, when the model clamps).
-    pub normal_force: f64,
-}
-
 /// A touching pair evaluated up to Coulomb's test: what [`outcome`] and `tangential::slip`
 /// need.
 #[derive(Debug, Clone, Copy)]
 pub struct Stick {
     /// Unit normal n from b to a.
     pub normal: Vec3,
+    /// The overlap δ (m).
+    pub overlap: f64,
     /// The normal force f_n (after clamping, when the model clamps), N.
     pub normal_force: f64,
     /// The elastic trial of the spring (zero without friction).
@@ -71,6 +63,7 @@ pub fn stick<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let n = g.normal;
     let mut s = Stick {
         normal: n,
+        overlap: g.overlap,
         normal_force: f_n,
         trial: Trial {
             spring: Vec3::zeros(),
@@ -97,9 +90,9 @@ pub fn stick<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 }
 
 /// The force and torques of a pair evaluated as `s`, whose tangential force is `f_t`: the
-/// force f_n n + f_t on a, the torques −r_a n × f_t on a and −r_b n × f_t on b.
+/// force f_n n + f_t on a (i), the torques −r_a n × f_t on a and −r_b n × f_t on b (j).
 #[inline(always)]
-pub fn outcome<T: TangentialLaw>(s: &Stick, f_t: Vec3, ra: f64, rb: f64) -> Outcome {
+pub fn outcome<T: TangentialLaw>(s: &Stick, f_t: Vec3, ra: f64, rb: f64) -> PairForce {
     let mut force = s.normal * s.normal_force;
     let (mut torque_a, mut torque_b) = (Vec3::zeros(), Vec3::zeros());
     if T::ACTIVE {
@@ -108,11 +101,12 @@ pub fn outcome<T: TangentialLaw>(s: &Stick, f_t: Vec3, ra: f64, rb: f64) -> Outc
         torque_a = -arm * ra;
         torque_b = -arm * rb;
     }
-    Outcome {
+    PairForce {
         force,
-        torque_a,
-        torque_b,
+        torque_i: torque_a,
+        torque_j: torque_b,
         normal_force: s.normal_force,
+        overlap: s.overlap,
     }
 }
 
@@ -147,7 +141,7 @@ pub fn evaluate<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     spring: &mut Vec3,
     attraction: Attraction,
     dt: f64,
-) -> Outcome {
+) -> PairForce {
     let s = stick::<N, T, PREDICTED>(p, g, k, spring, attraction, dt);
     let (xi, f_t) = coulomb::<T>(&s, p);
     if T::ACTIVE {

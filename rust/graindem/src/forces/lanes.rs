@@ -152,8 +152,8 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         o.overlap[l] = g.overlap;
         o.force.set(l, out.force);
         if T::ACTIVE {
-            o.torque_a.set(l, out.torque_a);
-            o.torque_b.set(l, out.torque_b);
+            o.torque_a.set(l, out.torque_i);
+            o.torque_b.set(l, out.torque_j);
             o.spring.set(l, s.trial.spring);
             sliding[l] = s.trial.slides;
             o.stick.normal.set(l, s.normal);
@@ -177,6 +177,7 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 fn slide_lane<T: TangentialLaw>(i: &Inputs, o: &mut Outputs, l: usize) {
     let s = pair::Stick {
         normal: o.stick.normal.get(l),
+        overlap: o.overlap[l],
         normal_force: o.stick.normal_force[l],
         trial: Trial {
             spring: o.spring.get(l),
@@ -190,8 +191,8 @@ fn slide_lane<T: TangentialLaw>(i: &Inputs, o: &mut Outputs, l: usize) {
     let out = pair::outcome::<T>(&s, f_t, i.ra[l], i.rb[l]);
     o.spring.set(l, spring);
     o.force.set(l, out.force);
-    o.torque_a.set(l, out.torque_a);
-    o.torque_b.set(l, out.torque_b);
+    o.torque_a.set(l, out.torque_i);
+    o.torque_b.set(l, out.torque_j);
 }
 
 /// The running sums of the particle whose pairs are being added.
@@ -236,41 +237,41 @@ pub(super) fn available() -> bool {
     }
 }
 
-/// The own pairs of every particle of `block` (as `own_pairs` evaluates them one particle
-/// after the other, without records): sums into the block's forces and torques, opposite
-/// forces into the block or the mirror slots, springs (the block's, in list order) advanced.
-/// The pass calls it where [`available`] holds; elsewhere it gives the same bits, compiled for
-/// the baseline processor.
+/// One block's share of the first sweep.
+pub(super) struct BlockJob<'s, 'a> {
+    pub inp: &'s ForceInputs<'a>,
+    pub list: &'s NeighborList,
+    /// The block's springs, in list order.
+    pub springs: &'s mut [Vec3],
+    pub block: Block<'s>,
+    pub slots: SlotWriter,
+    /// Whether to prefetch partners (see `PREFETCH_MIN_PARTICLES`).
+    pub prefetching: bool,
+}
+
+/// The own pairs of every particle of the job's block (as `own_pairs` evaluates them one
+/// particle after the other, without records): sums into the block's forces and torques,
+/// opposite forces into the block or the mirror slots, springs advanced. The pass calls it
+/// where [`available`] holds; elsewhere it gives the same bits, compiled for the baseline
+/// processor.
 pub(super) fn block_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
-    inp: &ForceInputs<'_>,
-    list: &NeighborList,
-    springs: &mut [Vec3],
-    block: Block<'_>,
-    slots: SlotWriter,
-    prefetching: bool,
+    job: BlockJob<'_, '_>,
 ) -> PassSummary {
     #[cfg(target_arch = "x86_64")]
     if available() {
         // SAFETY: the processor has AVX2 (just checked).
-        return unsafe {
-            block_pairs_avx2::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
-        };
+        return unsafe { block_pairs_avx2::<N, T, PREDICTED>(job) };
     }
-    lane_sweep::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+    lane_sweep::<N, T, PREDICTED>(job)
 }
 
 /// [`lane_sweep`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn block_pairs_avx2<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
-    inp: &ForceInputs<'_>,
-    list: &NeighborList,
-    springs: &mut [Vec3],
-    block: Block<'_>,
-    slots: SlotWriter,
-    prefetching: bool,
+    job: BlockJob<'_, '_>,
 ) -> PassSummary {
-    lane_sweep::<N, T, PREDICTED>(inp, list, springs, block, slots, prefetching)
+    lane_sweep::<N, T, PREDICTED>(job)
 }
 
 /// The body of [`block_pairs`], inlined into the function compiled for the vector unit.
@@ -282,13 +283,16 @@ fn block_pairs_avx2<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 /// stores cannot be forwarded from them).
 #[inline(always)]
 fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
-    inp: &ForceInputs<'_>,
-    list: &NeighborList,
-    springs: &mut [Vec3],
-    mut block: Block<'_>,
-    slots: SlotWriter,
-    prefetching: bool,
+    job: BlockJob<'_, '_>,
 ) -> PassSummary {
+    let BlockJob {
+        inp,
+        list,
+        springs,
+        mut block,
+        slots,
+        prefetching,
+    } = job;
     let hi = block.lo + block.f.len();
     let mut reader = Reader {
         list,
@@ -297,10 +301,11 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         end: (list.offsets()[hi] - list.offsets()[block.lo]) as usize,
         owner: block.lo,
         prefetching,
+        single: inp.table.n_materials() == 1,
         worst: 0.0,
     };
     let mut sets = [Inputs::default(); 2];
-    if inp.table.n_materials() == 1 {
+    if reader.single {
         for set in &mut sets {
             for l in 0..LANES {
                 set.params.set(l, inp.table.get(0, 0));
@@ -361,6 +366,8 @@ struct Reader<'l> {
     /// The particle that owns the pair read last.
     owner: usize,
     prefetching: bool,
+    /// Whether the scene has one material (its parameters are set in every lane once).
+    single: bool,
     /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
     worst: f64,
 }
@@ -437,7 +444,7 @@ impl Reader<'_> {
                 set.damping_velocity.set(l, k.damping.0);
                 set.damping_spin.set(l, k.damping.1);
             }
-            if inp.table.n_materials() != 1 {
+            if !self.single {
                 let p = inp.table.get(at(inp.material, a), at(inp.material, b));
                 set.params.set(l, p);
             }

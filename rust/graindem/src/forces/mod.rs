@@ -409,9 +409,14 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
         if T::ACTIVE && !record && lanes::available() {
-            let block = Block { lo, f, t };
-            summary =
-                lanes::block_pairs::<N, T, PREDICTED>(inp, list, xi, block, slots, prefetching);
+            summary = lanes::block_pairs::<N, T, PREDICTED>(lanes::BlockJob {
+                inp,
+                list,
+                springs: xi,
+                block: Block { lo, f, t },
+                slots,
+                prefetching,
+            });
         } else {
             for m in 0..f.len() {
                 if prefetching && lo + m + PREFETCH_AHEAD < n {
@@ -574,6 +579,13 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             branch += at(&inp.images[..], e.image() as usize);
         }
         let rb = at(inp.radius, b);
+        let recorded = |force: PairForce, spring: Vec3| ContactRecord {
+            i: inp.ids[a],
+            j: inp.ids[b],
+            image: e.image(),
+            force,
+            spring,
+        };
         let Some(g) = ContactGeometry::new(branch, ra, rb) else {
             if T::ACTIVE {
                 springs[q] = Vec3::zeros();
@@ -588,16 +600,11 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 let overlap = ra + rb;
                 worst = worst.max(overlap * inv_ra.max(at(inp.inv_radius, b)));
                 if let Some(rec) = record.as_deref_mut() {
-                    rec.push(ContactRecord {
-                        i: inp.ids[a],
-                        j: inp.ids[b],
-                        image: e.image(),
-                        force: PairForce {
-                            overlap,
-                            ..PairForce::default()
-                        },
-                        spring: Vec3::zeros(),
-                    });
+                    let force = PairForce {
+                        overlap,
+                        ..PairForce::default()
+                    };
+                    rec.push(recorded(force, Vec3::zeros()));
                 }
             }
             continue;
@@ -607,12 +614,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             None => inp.table.get(inp.material[a], at(inp.material, b)),
         };
         let k = kinematics::<T, PREDICTED>(inp, a, b, branch);
-        let pair::Outcome {
-            force,
-            torque_a,
-            torque_b,
-            normal_force: f_n,
-        } = pair::evaluate::<N, T, PREDICTED>(
+        let out = pair::evaluate::<N, T, PREDICTED>(
             params,
             &g,
             &k,
@@ -626,6 +628,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             inp.attraction,
             inp.slip_dt,
         );
+        let (force, torque_a, torque_b) = (out.force, out.torque_i, out.torque_j);
         if e.slot == INTRA {
             f[b - lo] -= force;
             if T::ACTIVE {
@@ -640,19 +643,8 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         fs += force;
         ts += torque_a;
         if let Some(rec) = record.as_deref_mut() {
-            rec.push(ContactRecord {
-                i: inp.ids[a],
-                j: inp.ids[b],
-                image: e.image(),
-                force: PairForce {
-                    force,
-                    torque_i: torque_a,
-                    torque_j: torque_b,
-                    normal_force: f_n,
-                    overlap: g.overlap,
-                },
-                spring: if T::ACTIVE { springs[q] } else { Vec3::zeros() },
-            });
+            let spring = if T::ACTIVE { springs[q] } else { Vec3::zeros() };
+            rec.push(recorded(out, spring));
         }
     }
     f[m] += fs;

@@ -11,7 +11,57 @@ use graindem::contact::{
 use graindem::integrate::Integrator;
 use graindem::particles::ParticlesInit;
 use graindem::periodic_box::{Boundary, PeriodicBox};
-use graindem::{Simulation, StepParams, Vec3};
+use graindem::{SceneState, Simulation, StepParams, Vec3};
+
+/// The linear law with friction of the random scenes (Table 5.1's k_n, with damping, k_t and
+/// μ_s > μ_d chosen so that contacts both stick and slide).
+pub const LINEAR_FRICTIONAL: PairParams = PairParams {
+    stiffness: 1e5,
+    damping: 1e3,
+    tangential_stiffness: 2e4,
+    tangential_damping: 200.0,
+    friction_static: 0.5,
+    friction_dynamic: 0.4,
+};
+
+/// Hertz–Mindlin for the 29 GPa glass of Table 5.2: E* = 2.4167e4, Mindlin factor
+/// k_t = 8 G* with G* = G/(2(2 − ν)) = 8.06e3, μ = 0.3.
+pub const HERTZ_MINDLIN: PairParams = PairParams {
+    stiffness: 2.4167e4,
+    damping: 7000.0,
+    tangential_stiffness: 8.0 * 8.06e3,
+    tangential_damping: 1400.0,
+    friction_static: 0.3,
+    friction_dynamic: 0.3,
+};
+
+/// The bits of each component of `v`.
+pub fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
+    v.iter()
+        .map(|x| [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()])
+        .collect()
+}
+
+/// Asserts that two states have the same positions, velocities, angular velocities, forces,
+/// torques and tangential springs, bit for bit (`what` names the comparison in the message).
+pub fn assert_same_bits(a: &SceneState, b: &SceneState, what: &str) {
+    let springs = |s: &SceneState| -> Vec<(u32, u32, [u64; 3])> {
+        s.springs
+            .iter()
+            .map(|(i, j, x)| (*i, *j, bits(&[*x])[0]))
+            .collect()
+    };
+    assert_eq!(bits(&a.position), bits(&b.position), "{what}: positions");
+    assert_eq!(bits(&a.velocity), bits(&b.velocity), "{what}: velocities");
+    assert_eq!(
+        bits(&a.angular_velocity),
+        bits(&b.angular_velocity),
+        "{what}: angular velocities"
+    );
+    assert_eq!(bits(&a.force), bits(&b.force), "{what}: forces");
+    assert_eq!(bits(&a.torque), bits(&b.torque), "{what}: torques");
+    assert_eq!(springs(a), springs(b), "{what}: springs");
+}
 
 /// Mass of a sphere of radius `r` and density `rho`.
 pub fn sphere_mass(rho: f64, r: f64) -> f64 {
