@@ -491,7 +491,8 @@ impl Simulation {
 
     /// Brings the caller-order particle arrays up to date with the workspace.
     pub(crate) fn sync_out(&mut self) {
-        self.work.sync_out(&mut self.particles);
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.work.sync_out(&mut self.particles));
     }
 
     // ---- neighbour list ----------------------------------------------------------------------
@@ -595,9 +596,9 @@ impl Simulation {
                     force: &mut w.force,
                     torque: &mut w.torque,
                     mirrors: &mut w.mirrors,
-                    record,
+                    records: record.then_some(&mut self.contacts),
                 };
-                let (s, records) = match (model.normal, predicted) {
+                summary = match (model.normal, predicted) {
                     (NormalModel::Linear, false) => {
                         dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
                     }
@@ -611,10 +612,6 @@ impl Simulation {
                         dispatch_t::<HertzKuwabaraKono, true>(model, &inp, list, out)
                     }
                 };
-                summary = s;
-                if record {
-                    self.contacts = records;
-                }
                 true
             }
             _ => {
@@ -1041,7 +1038,8 @@ impl Simulation {
         let (reference, reference_h) = match &self.neighbors {
             Some(l) => {
                 let mut r = vec![Vec3::zeros(); p.len()];
-                self.work.to_user(l.reference(), &mut r);
+                self.pool
+                    .install(|| self.work.to_user(l.reference(), &mut r));
                 (r, l.reference_h())
             }
             None => (Vec::new(), None),
@@ -1206,7 +1204,8 @@ struct Outputs<'a> {
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     mirrors: &'a mut Mirrors,
-    record: bool,
+    /// Where the touching pairs go, on a recording evaluation.
+    records: Option<&'a mut Vec<ContactRecord>>,
 }
 
 fn dispatch_t<N: NormalLaw, const P: bool>(
@@ -1214,8 +1213,8 @@ fn dispatch_t<N: NormalLaw, const P: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
     o: Outputs<'_>,
-) -> (PassSummary, Vec<ContactRecord>) {
-    let (s, f, t, m, r) = (o.springs, o.force, o.torque, o.mirrors, o.record);
+) -> PassSummary {
+    let (s, f, t, m, r) = (o.springs, o.force, o.torque, o.mirrors, o.records);
     match model.tangential {
         TangentialModel::Frictionless => pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r),
         TangentialModel::Linear => pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r),

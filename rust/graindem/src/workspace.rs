@@ -13,6 +13,9 @@ use crate::math::Vec3;
 use crate::neighbor::permute;
 use crate::particles::Particles;
 
+/// Fewest particle ids one task of [`Workspace::sync_out`] copies.
+const SYNC_PIECE: usize = 4096;
+
 /// Per-particle arrays in internal order, plus the springs of the neighbour list's entries.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Workspace {
@@ -110,17 +113,37 @@ impl Workspace {
 
     /// Writes `internal` into `user` (caller's order).
     pub fn to_user<T: Copy + Send + Sync>(&self, internal: &[T], user: &mut [T]) {
-        for (k, &id) in self.ids.iter().enumerate() {
-            user[id as usize] = internal[k];
-        }
+        user.par_iter_mut()
+            .zip(self.rank.par_iter())
+            .with_min_len(SYNC_PIECE)
+            .for_each(|(u, &k)| *u = internal[k as usize]);
     }
 
-    /// Copies the dynamic state (positions, velocities, forces, torques) into `p`.
+    /// Copies the dynamic state (positions, velocities, forces, torques) into `p`: one gather
+    /// per particle id, in parallel pieces. (Scattering each array in internal order, one after
+    /// the other on one thread, took ~0.15 s at N = 10⁶, most of a one-step run.)
     pub fn sync_out(&self, p: &mut Particles) {
-        self.to_user(&self.position, &mut p.position);
-        self.to_user(&self.velocity, &mut p.velocity);
-        self.to_user(&self.angular_velocity, &mut p.angular_velocity);
-        self.to_user(&self.force, &mut p.force);
-        self.to_user(&self.torque, &mut p.torque);
+        let internal = (
+            &self.position[..],
+            &self.velocity[..],
+            &self.angular_velocity[..],
+            &self.force[..],
+            &self.torque[..],
+        );
+        p.position
+            .par_iter_mut()
+            .zip(p.velocity.par_iter_mut())
+            .zip(p.angular_velocity.par_iter_mut())
+            .zip(p.force.par_iter_mut().zip(p.torque.par_iter_mut()))
+            .zip(self.rank.par_iter())
+            .with_min_len(SYNC_PIECE)
+            .for_each(|((((x, v), w), (f, t)), &k)| {
+                let k = k as usize;
+                *x = internal.0[k];
+                *v = internal.1[k];
+                *w = internal.2[k];
+                *f = internal.3[k];
+                *t = internal.4[k];
+            });
     }
 }

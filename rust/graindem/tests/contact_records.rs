@@ -7,6 +7,11 @@
 //! increasing (i, j) order, each with the overlap of those positions. The overlap is compared to
 //! 1e-12 absolute: the engine computes it from the same positions (of size ~20) but through the
 //! image offset of its list, which can round differently, by ~1e-14.
+//!
+//! A recording step refills the previous records in place. The scene therefore runs one more
+//! step (the records of the step before differ from the new ones in their overlaps), and then
+//! one after its box is stretched by 1 %, when they must be exactly the (now fewer) touching
+//! pairs.
 
 mod common;
 
@@ -32,6 +37,23 @@ fn recorded_contacts_are_the_touching_pairs_in_id_order() {
     };
     let mut sim = single_material(init, boundary, params, model, step);
     sim.run(200).expect("run");
+    assert_records_are_the_touching_pairs(&sim);
+    sim.run(1).expect("run");
+    let before = assert_records_are_the_touching_pairs(&sim);
+    let Boundary::Periodic(b) = sim.boundary().clone() else {
+        unreachable!("the lattice scene is periodic")
+    };
+    sim.deform_box_to(b.h() * 1.01).expect("stretched box");
+    sim.run(1).expect("run");
+    let after = assert_records_are_the_touching_pairs(&sim);
+    assert!(
+        after < before,
+        "{after} contacts after stretching, {before} before"
+    );
+}
+
+/// Checks the records of `sim` against the touching pairs of its positions; returns their count.
+fn assert_records_are_the_touching_pairs(sim: &graindem::Simulation) -> usize {
     let Boundary::Periodic(b) = sim.boundary().clone() else {
         unreachable!("the lattice scene is periodic")
     };
@@ -49,7 +71,7 @@ fn recorded_contacts_are_the_touching_pairs_in_id_order() {
         }
     }
     let records = sim.contact_records();
-    assert!(touching.len() > 1000, "only {} contacts", touching.len());
+    assert!(touching.len() > 500, "only {} contacts", touching.len());
     assert!(records
         .windows(2)
         .all(|w| (w[0].i, w[0].j) < (w[1].i, w[1].j)));
@@ -58,4 +80,5 @@ fn recorded_contacts_are_the_touching_pairs_in_id_order() {
         assert_eq!((r.i, r.j), (i, j));
         assert!((r.force.overlap - overlap).abs() <= 1e-12);
     }
+    records.len()
 }

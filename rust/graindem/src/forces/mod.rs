@@ -347,8 +347,10 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
 
 /// First sweep: every particle's own pairs into `force` (and `torque` with friction) and the
 /// mirror slots; advances the springs. Returns the largest relative overlap, whether every
-/// particle's sum of its own pairs is finite (which holds exactly when every pair's force is),
-/// and, when `record`, the touching pairs sorted by (i, j).
+/// particle's sum of its own pairs is finite (which holds exactly when every pair's force is).
+/// With `records` it refills that vector with the touching pairs sorted by (i, j), in its own
+/// allocation: at N = 10⁶ the records take ~380 MB, and memory freshly mapped for them at every
+/// recording step cost more than the step itself.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
@@ -357,8 +359,9 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     force: &mut [Vec3],
     torque: &mut [Vec3],
     mirrors: &mut Mirrors,
-    record: bool,
-) -> (PassSummary, Vec<ContactRecord>) {
+    records: Option<&mut Vec<ContactRecord>>,
+) -> PassSummary {
+    let record = records.is_some();
     let n = force.len();
     let pairs = list.entries().len();
     // The lengths the unchecked indexing of the kernel relies on (see `at`).
@@ -453,13 +456,10 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         .enumerate()
         .map(run)
         .collect();
-    let summary = blocks.iter().fold(CLEAN, |s, b| s.merge(b.0));
-    let records = if record {
-        in_id_order(&blocks, inp.ids)
-    } else {
-        Vec::new()
-    };
-    (summary, records)
+    if let Some(out) = records {
+        in_id_order(&blocks, inp.ids, out);
+    }
+    blocks.iter().fold(CLEAN, |s, b| s.merge(b.0))
 }
 
 /// The contacts one block recorded: particle by particle in internal order, each particle's in
@@ -498,8 +498,9 @@ impl BlockRecords {
 }
 
 /// All recorded contacts sorted by (i, j): particle by particle in id order (`ids[k]` is the id
-/// of internal particle k), each particle's already sorted by partner id. A gather, not a sort.
-fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32]) -> Vec<ContactRecord> {
+/// of internal particle k), each particle's already sorted by partner id, written over `out`
+/// (whose allocation is kept when large enough). A gather, not a sort.
+fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32], out: &mut Vec<ContactRecord>) {
     let n = ids.len();
     let mut rank = vec![0u32; n];
     for (k, &id) in ids.iter().enumerate() {
@@ -520,7 +521,8 @@ fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32]) -> Vec<Conta
         })
         .collect();
     let total = lengths.iter().sum();
-    let mut out: Vec<ContactRecord> = Vec::with_capacity(total);
+    out.clear();
+    out.reserve(total);
     split_lengths(
         &mut out.spare_capacity_mut()[..total],
         lengths.iter().copied(),
@@ -536,7 +538,6 @@ fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32]) -> Vec<Conta
     // SAFETY: the pieces cover `out[..total]` exactly (their lengths are the record counts of
     // their ids), and each element was written above.
     unsafe { out.set_len(total) };
-    out
 }
 
 /// The forces and torques of one block of particles, `lo..lo + f.len()` in internal order.
