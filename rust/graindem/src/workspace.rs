@@ -121,7 +121,7 @@ impl Workspace {
 
     /// Copies the dynamic state (positions, velocities, forces, torques) into `p`: one gather
     /// per particle id, in parallel pieces. (Scattering each array in internal order, one after
-    /// the other on one thread, took ~0.15 s at N = 10⁶, most of a one-step run.)
+    /// the other on one thread, was a sixth of a one-step run at N = 10⁶.)
     pub fn sync_out(&self, p: &mut Particles) {
         let internal = (
             &self.position[..],

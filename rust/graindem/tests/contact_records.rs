@@ -71,7 +71,7 @@ fn assert_records_are_the_touching_pairs(sim: &graindem::Simulation) -> usize {
         }
     }
     let records = sim.contact_records();
-    assert!(touching.len() > 500, "only {} contacts", touching.len());
+    assert!(touching.len() > 1000, "only {} contacts", touching.len());
     assert!(records
         .windows(2)
         .all(|w| (w[0].i, w[0].j) < (w[1].i, w[1].j)));
