@@ -581,6 +581,7 @@ impl Simulation {
                     inv_radius: &w.inv_radius,
                     material: &w.material,
                     ids: &w.ids,
+                    rank: &w.rank,
                     table: &self.table,
                     images: &images,
                     velocity_gradient: gradient,

@@ -13,13 +13,16 @@
 //! vectors of baseline x86-64 they never do; the pass then keeps to one by one (measurements in
 //! `docs/decisions.md`).
 
-use super::{at, kinematics, prefetch_partners, Block, ForceInputs, PassSummary, SlotWriter};
+use super::{
+    at, branch, kinematics, prefetch_partners, relative_overlap, settle_apart, Block, ForceInputs,
+    PassSummary, SlotWriter,
+};
 use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::{TangentialLaw, Trial};
 use crate::contact::{NormalLaw, PairParams};
 use crate::math::Vec3;
-use crate::neighbor::{NeighborList, INTRA, ZERO_IMAGE};
+use crate::neighbor::NeighborList;
 
 /// Pairs evaluated side by side: two AVX2 registers of `f64`.
 pub const LANES: usize = 8;
@@ -410,23 +413,12 @@ impl Reader<'_> {
             }
             let (a, e) = (self.owner, entries[self.first + q]);
             let b = e.j as usize;
-            let mut branch = at(inp.position, a) - at(inp.position, b);
-            if e.image() != ZERO_IMAGE {
-                branch += at(&inp.images[..], e.image() as usize);
-            }
+            let branch = branch(inp, a, e);
             let (ra, rb) = (at(inp.radius, a), at(inp.radius, b));
             let d2 = branch.norm_squared();
             if !ContactGeometry::touches(d2, ra, rb) {
-                if T::ACTIVE {
-                    springs[q] = Vec3::zeros();
-                }
-                if e.slot != INTRA {
-                    slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
-                }
-                if d2 == 0.0 {
-                    // Coincident centres: see `own_pairs`.
-                    let inv_r = at(inp.inv_radius, a).max(at(inp.inv_radius, b));
-                    self.worst = self.worst.max((ra + rb) * inv_r);
+                if let Some(overlap) = settle_apart::<T>(springs, q, e, d2, (ra, rb), slots) {
+                    self.worst = self.worst.max(relative_overlap(inp, a, b, overlap));
                 }
                 continue;
             }
@@ -472,22 +464,13 @@ fn scatter<T: TangentialLaw>(
     inp: &ForceInputs<'_>,
 ) {
     let e = reader.list.entries()[reader.first + q];
-    let b = e.j as usize;
     let force = o.force.get(l);
-    let torque_b = o.torque_b.get(l);
     if T::ACTIVE {
         springs[q] = o.spring.get(l);
     }
-    if e.slot == INTRA {
-        block.f[b - block.lo] -= force;
-        if T::ACTIVE {
-            block.t[b - block.lo] += torque_b;
-        }
-    } else {
-        slots.write(e.slot as usize, -force, torque_b);
-    }
-    let inv_r = at(inp.inv_radius, a).max(at(inp.inv_radius, b));
-    sums.summary.worst = sums.summary.worst.max(o.overlap[l] * inv_r);
+    block.add_partner::<T>(e, force, o.torque_b.get(l), slots);
+    let overlap = relative_overlap(inp, a, e.j as usize, o.overlap[l]);
+    sums.summary.worst = sums.summary.worst.max(overlap);
     sums.force += force;
     if T::ACTIVE {
         sums.torque += o.torque_a.get(l);

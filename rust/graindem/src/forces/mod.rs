@@ -27,7 +27,7 @@ use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::TangentialLaw;
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
 use crate::math::{Mat3, Vec3};
-use crate::neighbor::{NeighborList, BLOCK, INTRA, ZERO_IMAGE};
+use crate::neighbor::{Entry, NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 use crate::region::Tail;
 
 /// Particles per parallel task.
@@ -58,6 +58,8 @@ pub struct ForceInputs<'a> {
     pub material: &'a [u32],
     /// Particle id of each internal index.
     pub ids: &'a [u32],
+    /// Internal index of each particle id (the inverse of `ids`).
+    pub rank: &'a [u32],
     pub table: &'a PairTable,
     /// Cartesian offsets of the 27 images (`neighbor::image_offsets`).
     pub images: &'a [Vec3; 27],
@@ -457,7 +459,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         .map(run)
         .collect();
     if let Some(out) = records {
-        in_id_order(&blocks, inp.ids, out);
+        in_id_order(&blocks, inp.rank, out);
     }
     blocks.iter().fold(CLEAN, |s, b| s.merge(b.0))
 }
@@ -497,15 +499,11 @@ impl BlockRecords {
     }
 }
 
-/// All recorded contacts sorted by (i, j): particle by particle in id order (`ids[k]` is the id
-/// of internal particle k), each particle's already sorted by partner id, written over `out`
-/// (whose allocation is kept when large enough). A gather, not a sort.
-fn in_id_order(blocks: &[(PassSummary, BlockRecords)], ids: &[u32], out: &mut Vec<ContactRecord>) {
-    let n = ids.len();
-    let mut rank = vec![0u32; n];
-    for (k, &id) in ids.iter().enumerate() {
-        rank[id as usize] = k as u32;
-    }
+/// All recorded contacts sorted by (i, j): particle by particle in id order (`rank[id]` is the
+/// internal index of particle id), each particle's already sorted by partner id, written over
+/// `out` (whose allocation is kept when large enough). A gather, not a sort.
+fn in_id_order(blocks: &[(PassSummary, BlockRecords)], rank: &[u32], out: &mut Vec<ContactRecord>) {
+    let n = rank.len();
     let of = |id: usize| {
         let k = rank[id] as usize;
         blocks[k / BLOCK].1.of(k % BLOCK)
@@ -547,6 +545,68 @@ struct Block<'s> {
     t: &'s mut [Vec3],
 }
 
+impl Block<'_> {
+    /// Gives partner b of entry `e` the opposite of `force` and its torque: directly when b lies
+    /// in this block, else through its mirror slot.
+    #[inline(always)]
+    fn add_partner<T: TangentialLaw>(
+        &mut self,
+        e: Entry,
+        force: Vec3,
+        torque_b: Vec3,
+        slots: SlotWriter,
+    ) {
+        if e.slot == INTRA {
+            let m = e.j as usize - self.lo;
+            self.f[m] -= force;
+            if T::ACTIVE {
+                self.t[m] += torque_b;
+            }
+        } else {
+            slots.write(e.slot as usize, -force, torque_b);
+        }
+    }
+}
+
+/// l = x_a − x_b, plus the offset of b's image, for entry `e` of particle a.
+#[inline(always)]
+fn branch(inp: &ForceInputs<'_>, a: usize, e: Entry) -> Vec3 {
+    let mut l = at(inp.position, a) - at(inp.position, e.j as usize);
+    if e.image() != ZERO_IMAGE {
+        l += at(&inp.images[..], e.image() as usize);
+    }
+    l
+}
+
+/// Settles entry `e`, the `q`-th of `springs`, whose spheres of radii `ra`, `rb` lie |l|² = `d2`
+/// apart and do not touch: its spring and mirror slot hold nothing. Coincident centres (d2 = 0)
+/// have no normal, hence no force, but overlap by r_a + r_b, which this returns so that the
+/// overlap limit stops the run instead of passing silently.
+#[inline(always)]
+fn settle_apart<T: TangentialLaw>(
+    springs: &mut [Vec3],
+    q: usize,
+    e: Entry,
+    d2: f64,
+    (ra, rb): (f64, f64),
+    slots: SlotWriter,
+) -> Option<f64> {
+    if T::ACTIVE {
+        springs[q] = Vec3::zeros();
+    }
+    if e.slot != INTRA {
+        slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
+    }
+    (d2 == 0.0).then_some(ra + rb)
+}
+
+/// `overlap` relative to the smaller radius of a and b (a product with 1/r: this only feeds the
+/// overlap limit).
+#[inline(always)]
+fn relative_overlap(inp: &ForceInputs<'_>, a: usize, b: usize, overlap: f64) -> f64 {
+    overlap * at(inp.inv_radius, a).max(at(inp.inv_radius, b))
+}
+
 /// Evaluates the own pairs of the particle at `m` in `block`: their sum goes to its force and
 /// torque, the opposite force and the partner's torque to the partner itself when it lies in
 /// the same block, or to its mirror slot; returns the largest overlap relative to the radius of
@@ -558,7 +618,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     list: &NeighborList,
     m: usize,
     springs: &mut [Vec3],
-    block: Block<'_>,
+    mut block: Block<'_>,
     slots: SlotWriter,
     mut record: Option<&mut Vec<ContactRecord>>,
 ) -> PassSummary {
@@ -566,19 +626,13 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let mut fs = Vec3::zeros();
     let mut ts = Vec3::zeros();
     let mut worst: f64 = 0.0;
-    let xa = inp.position[a];
     let ra = inp.radius[a];
-    let inv_ra = inp.inv_radius[a];
     // Stands in for the spring a frictionless pair does not have (the law never touches it).
     let mut no_spring = Vec3::zeros();
     let single = (inp.table.n_materials() == 1).then(|| inp.table.get(0, 0));
-    let Block { lo, f, t } = block;
-    for (q, e) in list.of(a).iter().enumerate() {
+    for (q, &e) in list.of(a).iter().enumerate() {
         let b = e.j as usize;
-        let mut branch = xa - at(inp.position, b);
-        if e.image() != ZERO_IMAGE {
-            branch += at(&inp.images[..], e.image() as usize);
-        }
+        let branch = branch(inp, a, e);
         let rb = at(inp.radius, b);
         let recorded = |force: PairForce, spring: Vec3| ContactRecord {
             i: inp.ids[a],
@@ -587,19 +641,10 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             force,
             spring,
         };
-        let Some(g) = ContactGeometry::new(branch, ra, rb) else {
-            if T::ACTIVE {
-                springs[q] = Vec3::zeros();
-            }
-            if e.slot != INTRA {
-                slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
-            }
-            if branch.norm_squared() == 0.0 {
-                // Coincident centres have no normal, hence no force, but they overlap by
-                // r_a + r_b: recording that lets the overlap limit stop the run instead of
-                // passing silently.
-                let overlap = ra + rb;
-                worst = worst.max(overlap * inv_ra.max(at(inp.inv_radius, b)));
+        let d2 = branch.norm_squared();
+        if !ContactGeometry::touches(d2, ra, rb) {
+            if let Some(overlap) = settle_apart::<T>(springs, q, e, d2, (ra, rb), slots) {
+                worst = worst.max(relative_overlap(inp, a, b, overlap));
                 if let Some(rec) = record.as_deref_mut() {
                     let force = PairForce {
                         overlap,
@@ -609,7 +654,8 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 }
             }
             continue;
-        };
+        }
+        let g = ContactGeometry::unchecked(branch, d2, ra, rb);
         let params = match single {
             Some(p) => p,
             None => inp.table.get(inp.material[a], at(inp.material, b)),
@@ -629,25 +675,16 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             inp.attraction,
             inp.slip_dt,
         );
-        let (force, torque_a, torque_b) = (out.force, out.torque_i, out.torque_j);
-        if e.slot == INTRA {
-            f[b - lo] -= force;
-            if T::ACTIVE {
-                t[b - lo] += torque_b;
-            }
-        } else {
-            slots.write(e.slot as usize, -force, torque_b);
-        }
-        // The overlap relative to the smaller radius (a product with 1/r: this only feeds the
-        // overlap limit).
-        worst = worst.max(g.overlap * inv_ra.max(at(inp.inv_radius, b)));
-        fs += force;
-        ts += torque_a;
+        block.add_partner::<T>(e, out.force, out.torque_j, slots);
+        worst = worst.max(relative_overlap(inp, a, b, g.overlap));
+        fs += out.force;
+        ts += out.torque_i;
         if let Some(rec) = record.as_deref_mut() {
             let spring = if T::ACTIVE { springs[q] } else { Vec3::zeros() };
             rec.push(recorded(out, spring));
         }
     }
+    let Block { f, t, .. } = block;
     f[m] += fs;
     let mut finite = fs.iter().all(|v| v.is_finite());
     if T::ACTIVE {
