@@ -147,6 +147,13 @@ pub(crate) struct SweepArrays<'a> {
     pub reference: &'a mut [Vec3],
 }
 
+/// Particles per task of a [`Sweep`].
+const CHUNK: usize = 256;
+
+/// Particles a [`Sweep`] takes through all its steps at a time, within a task: their arrays
+/// stay in the first-level cache from one step to the next.
+const PIECE: usize = 64;
+
 /// What one chunk of a sweep found.
 #[derive(Clone, Copy)]
 struct ChunkReport {
@@ -156,13 +163,38 @@ struct ChunkReport {
     forces_finite: bool,
 }
 
+/// The masses and moments of inertia a [`Sweep`] reads, with their inverses.
+struct Inertial<'a> {
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+}
+
+/// The particles `lo..lo + x.len()` of one task of a [`Sweep`].
+struct Chunk<'c> {
+    lo: usize,
+    x: &'c mut [Vec3],
+    v: &'c mut [Vec3],
+    w: &'c mut [Vec3],
+    f: &'c mut [Vec3],
+    t: &'c mut [Vec3],
+    r: Option<&'c mut [Vec3]>,
+    dv: Option<&'c mut [Vec3]>,
+    dw: Option<&'c mut [Vec3]>,
+}
+
 impl Sweep<'_> {
     /// Runs the sweep.
     pub fn run(&self, a: SweepArrays<'_>) -> SweepReport {
-        const CHUNK: usize = 256;
         let n = a.position.len();
         let count = n.div_ceil(CHUNK);
-        let (im, ii, mass, inertia) = (a.inv_mass, a.inv_inertia, a.mass, a.inertia);
+        let inertial = Inertial {
+            mass: a.mass,
+            inertia: a.inertia,
+            inv_mass: a.inv_mass,
+            inv_inertia: a.inv_inertia,
+        };
         let refs = pieces(
             (a.reference.len() == n).then_some(a.reference),
             CHUNK,
@@ -172,8 +204,8 @@ impl Sweep<'_> {
         let dv = pieces(with_damping.then_some(a.damping.0), CHUNK, count);
         let dw = pieces(with_damping.then_some(a.damping.1), CHUNK, count);
         let s = *self;
-        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
         let tail = Tail::new(count);
+        let avx2 = crate::cpu::avx2();
         let chunks: Vec<ChunkReport> = a
             .position
             .par_chunks_mut(CHUNK)
@@ -187,80 +219,20 @@ impl Sweep<'_> {
             .zip(refs.into_par_iter())
             .zip(dv.into_par_iter().zip(dw.into_par_iter()))
             .enumerate()
-            .map(|(c, (((((x, v), w), (f, t)), mut r), (mut dv, mut dw)))| {
+            .map(|(c, (((((x, v), w), (f, t)), r), (dv, dw)))| {
                 tail.start();
-                let lo = c * CHUNK;
-                let mut out = ChunkReport {
-                    worst: 0.0,
-                    kinetic: 0.0,
-                    positions_finite: true,
-                    forces_finite: true,
+                let chunk = Chunk {
+                    lo: c * CHUNK,
+                    x,
+                    v,
+                    w,
+                    f,
+                    t,
+                    r,
+                    dv,
+                    dw,
                 };
-                let energy = |k: usize, v: &Vec3, w: &Vec3| {
-                    let mut e = 0.5 * mass[k] * v.norm_squared();
-                    if s.rotation {
-                        e += 0.5 * inertia[k] * w.norm_squared();
-                    }
-                    e
-                };
-                for m in 0..x.len() {
-                    let k = lo + m;
-                    if let Some(c) = &s.completion {
-                        let (a, b) = (
-                            c.mirror_offsets[k] as usize,
-                            c.mirror_offsets[k + 1] as usize,
-                        );
-                        c.mirrors.add_range(a, b, &mut f[m], &mut t[m]);
-                        if let Some((g, gamma, gamma_r)) = c.body {
-                            let (vd, wd) = match (c.predicted, dv.as_deref(), dw.as_deref()) {
-                                (true, Some(dv), Some(dw)) => (dv[m], dw[m]),
-                                _ => (v[m], w[m]),
-                            };
-                            f[m] += g * c.mass[k] - vd * gamma;
-                            if gamma_r > 0.0 {
-                                t[m] -= wd * gamma_r;
-                            }
-                            out.forces_finite &= finite(&f[m]) && finite(&t[m]);
-                        }
-                    }
-                    if let Some(h0) = s.pending_kick {
-                        v[m] += f[m] * (h0 * im[k]);
-                        if s.rotation {
-                            w[m] += t[m] * (h0 * ii[k]);
-                        }
-                        if s.kinetic == KineticAt::AfterPendingKick {
-                            out.kinetic += energy(k, &v[m], &w[m]);
-                        }
-                    }
-                    v[m] += f[m] * (s.kick * im[k]);
-                    if s.rotation {
-                        w[m] += t[m] * (s.kick * ii[k]);
-                    }
-                    if s.kinetic == KineticAt::AfterKick {
-                        out.kinetic += energy(k, &v[m], &w[m]);
-                    }
-                    if s.drift {
-                        x[m] = match &s.map {
-                            None => x[m] + v[m] * s.dt,
-                            Some(map) => map * x[m] + v[m] * s.dt,
-                        };
-                        out.positions_finite &= finite(&x[m]);
-                    }
-                    if let Some(r) = r.as_deref_mut() {
-                        if let Some(map) = &s.map {
-                            r[m] = map * r[m];
-                        }
-                        out.worst = out.worst.max((x[m] - r[m]).norm_squared());
-                    }
-                    if let (Some(hp), Some(dv), Some(dw)) =
-                        (s.predict, dv.as_deref_mut(), dw.as_deref_mut())
-                    {
-                        dv[m] = v[m] + f[m] * (hp * im[k]);
-                        if s.rotation {
-                            dw[m] = w[m] + t[m] * (hp * ii[k]);
-                        }
-                    }
-                }
+                let out = s.chunk_on(avx2, chunk, &inertial);
                 tail.finish();
                 out
             })
@@ -272,4 +244,224 @@ impl Sweep<'_> {
             forces_finite: chunks.iter().all(|c| c.forces_finite),
         }
     }
+
+    /// [`Sweep::chunk`], compiled for AVX2 when `avx2` (the processor has it, `cpu::avx2`).
+    fn chunk_on(&self, avx2: bool, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the caller checked that the processor has AVX2.
+            return unsafe { self.chunk_avx2(c, p) };
+        }
+        let _ = avx2;
+        self.chunk(c, p)
+    }
+
+    /// [`Sweep::chunk`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2(&self, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
+        self.chunk(c, p)
+    }
+
+    /// One chunk of the sweep, in pieces of [`PIECE`] particles (see [`Sweep::piece`]).
+    #[inline(always)]
+    fn chunk(&self, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
+        let Chunk {
+            lo,
+            x,
+            v,
+            w,
+            f,
+            t,
+            mut r,
+            mut dv,
+            mut dw,
+        } = c;
+        let mut out = ChunkReport {
+            worst: 0.0,
+            kinetic: 0.0,
+            positions_finite: true,
+            forces_finite: true,
+        };
+        let n = x.len();
+        for start in (0..n).step_by(PIECE) {
+            let end = (start + PIECE).min(n);
+            let piece = Chunk {
+                lo: lo + start,
+                x: &mut x[start..end],
+                v: &mut v[start..end],
+                w: &mut w[start..end],
+                f: &mut f[start..end],
+                t: &mut t[start..end],
+                r: r.as_deref_mut().map(|r| &mut r[start..end]),
+                dv: dv.as_deref_mut().map(|d| &mut d[start..end]),
+                dw: dw.as_deref_mut().map(|d| &mut d[start..end]),
+            };
+            self.piece(piece, p, &mut out);
+        }
+        out
+    }
+
+    /// One piece of a chunk, one step of the list in [`Sweep`] after the other over all its
+    /// particles, adding what it finds to `out`. Each step is a loop of its own, which the
+    /// compiler turns into vector instructions (the kicks, the drift, the energies); taking one
+    /// particle at a time through all the steps, it did not. A particle's steps read only its
+    /// own data, so the order of the loops changes no result, and the energies are added in
+    /// particle order.
+    #[inline(always)]
+    fn piece(&self, c: Chunk<'_>, p: &Inertial<'_>, out: &mut ChunkReport) {
+        let Chunk {
+            lo,
+            x,
+            v,
+            w,
+            f,
+            t,
+            r,
+            dv,
+            dw,
+        } = c;
+        let range = lo..lo + x.len();
+        let (im, ii) = (&p.inv_mass[range.clone()], &p.inv_inertia[range.clone()]);
+        let (mass, inertia) = (&p.mass[range.clone()], &p.inertia[range]);
+        let rotation = self.rotation;
+        let energy = |sum: f64, v: &[Vec3], w: &[Vec3]| {
+            kinetic_energy(sum, v, w, mass, rotation.then_some(inertia))
+        };
+        if let Some(c) = &self.completion {
+            out.forces_finite &= c.complete(lo, f, t, (v, w), (dv.as_deref(), dw.as_deref()));
+        }
+        if let Some(h0) = self.pending_kick {
+            kick(v, f, im, h0);
+            if rotation {
+                kick(w, t, ii, h0);
+            }
+            if self.kinetic == KineticAt::AfterPendingKick {
+                out.kinetic = energy(out.kinetic, v, w);
+            }
+        }
+        kick(v, f, im, self.kick);
+        if rotation {
+            kick(w, t, ii, self.kick);
+        }
+        if self.kinetic == KineticAt::AfterKick {
+            out.kinetic = energy(out.kinetic, v, w);
+        }
+        if self.drift {
+            drift(x, v, self.map.as_ref(), self.dt);
+            out.positions_finite &= all_finite(x);
+        }
+        if let Some(r) = r {
+            if let Some(map) = &self.map {
+                r.iter_mut().for_each(|r| *r = map * *r);
+            }
+            out.worst = out.worst.max(largest_displacement2(x, r));
+        }
+        if let (Some(hp), Some(dv), Some(dw)) = (self.predict, dv, dw) {
+            predicted(dv, v, f, im, hp);
+            if rotation {
+                predicted(dw, w, t, ii, hp);
+            }
+        }
+    }
+}
+
+impl Completion<'_> {
+    /// Adds the mirror slots of particles `lo..lo + f.len()` to their forces and torques, then
+    /// the body forces with velocities `v` (the dashpot velocities `d` of the predicting
+    /// scheme). Returns whether the completed forces are finite, tested only with body forces
+    /// (without them, the pair pass has found whether every pair's force is finite).
+    #[inline(always)]
+    fn complete(
+        &self,
+        lo: usize,
+        f: &mut [Vec3],
+        t: &mut [Vec3],
+        (v, w): (&[Vec3], &[Vec3]),
+        d: (Option<&[Vec3]>, Option<&[Vec3]>),
+    ) -> bool {
+        let offsets = &self.mirror_offsets[lo..lo + f.len() + 1];
+        for (m, (f, t)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
+            let (a, b) = (offsets[m] as usize, offsets[m + 1] as usize);
+            self.mirrors.add_range(a, b, f, t);
+        }
+        let Some((g, gamma, gamma_r)) = self.body else {
+            return true;
+        };
+        let (vd, wd) = match (self.predicted, d) {
+            (true, (Some(dv), Some(dw))) => (dv, dw),
+            _ => (v, w),
+        };
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        let mut ok = true;
+        for (m, (f, t)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
+            *f += g * self.mass[lo + m] - vd[m] * gamma;
+            if gamma_r > 0.0 {
+                *t -= wd[m] * gamma_r;
+            }
+            ok &= finite(f) && finite(t);
+        }
+        ok
+    }
+}
+
+/// v += F (h/m) for every particle: v + F·(h·m⁻¹), component by component (`inv` holds 1/m).
+#[inline(always)]
+fn kick(v: &mut [Vec3], f: &[Vec3], inv: &[f64], h: f64) {
+    for ((v, f), &i) in v.iter_mut().zip(f).zip(inv) {
+        *v += *f * (h * i);
+    }
+}
+
+/// The dashpot velocities v + F·(h·m⁻¹) of the predicting scheme.
+#[inline(always)]
+fn predicted(out: &mut [Vec3], v: &[Vec3], f: &[Vec3], inv: &[f64], h: f64) {
+    for (((o, v), f), &i) in out.iter_mut().zip(v).zip(f).zip(inv) {
+        *o = *v + *f * (h * i);
+    }
+}
+
+/// x ← M x + Δt v (x + Δt v at rest).
+#[inline(always)]
+fn drift(x: &mut [Vec3], v: &[Vec3], map: Option<&Mat3>, dt: f64) {
+    match map {
+        None => x.iter_mut().zip(v).for_each(|(x, v)| *x += *v * dt),
+        Some(map) => x
+            .iter_mut()
+            .zip(v)
+            .for_each(|(x, v)| *x = map * *x + *v * dt),
+    }
+}
+
+/// Whether every component is finite.
+#[inline(always)]
+fn all_finite(x: &[Vec3]) -> bool {
+    x.iter().all(|x| x.iter().all(|c| c.is_finite()))
+}
+
+/// The largest |x − r|².
+#[inline(always)]
+fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
+    x.iter()
+        .zip(r)
+        .map(|(x, r)| (x - r).norm_squared())
+        .fold(0.0, f64::max)
+}
+
+/// `sum` + Σ ½ m v² (+ ½ I ω² with `inertia`), particle after particle. Each particle's
+/// energy is computed first, in a loop free of the sum's dependency chain (the compiler turns it
+/// into vector instructions), then added in order.
+#[inline(always)]
+fn kinetic_energy(sum: f64, v: &[Vec3], w: &[Vec3], mass: &[f64], inertia: Option<&[f64]>) -> f64 {
+    let mut e = [0.0; PIECE];
+    let e = &mut e[..v.len()];
+    for ((e, v), m) in e.iter_mut().zip(v).zip(mass) {
+        *e = 0.5 * m * v.norm_squared();
+    }
+    if let Some(inertia) = inertia {
+        for ((e, w), i) in e.iter_mut().zip(w).zip(inertia) {
+            *e += 0.5 * i * w.norm_squared();
+        }
+    }
+    e.iter().fold(sum, |sum, e| sum + e)
 }

@@ -230,14 +230,7 @@ impl Sums {
 /// one by one instead. The pass also keeps to one by one without friction, where a pair costs
 /// a root and two divisions and the gathers again cost more than they save.
 pub(super) fn available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    crate::cpu::avx2()
 }
 
 /// One block's share of the first sweep.
