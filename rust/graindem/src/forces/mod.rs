@@ -40,9 +40,12 @@ const CHUNK: usize = 64;
 const PREFETCH_AHEAD: usize = 3;
 
 /// Fewest particles for which [`pair_pass`] prefetches. Below, a partner's data is almost always
-/// still in cache from the particles before it, and the prefetch loop only adds instructions (6 %
-/// more per particle-step at N = 4096, counted by callgrind).
-const PREFETCH_MIN_PARTICLES: usize = 8192;
+/// still in a cache from the particles before it, and the prefetch loop only adds instructions
+/// (6 % more per particle-step at N = 4096, counted by callgrind). Measured on the S-Hertz
+/// packing tiled (one thread, ns per particle-step with / without): 152 / 135 at N = 32768 and
+/// 166 / 152 at 65536, but 178 / 190 at 110592 and 195 / 211 at 262144, probably where the
+/// state outgrows the share of the last-level cache this machine gets.
+const PREFETCH_MIN_PARTICLES: usize = 100_000;
 
 /// Read-only inputs of a force pass, in the internal order of the neighbour list.
 pub struct ForceInputs<'a> {
