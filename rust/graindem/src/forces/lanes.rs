@@ -22,7 +22,7 @@ use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::{TangentialLaw, Trial};
 use crate::contact::{NormalLaw, PairParams};
 use crate::math::Vec3;
-use crate::neighbor::NeighborList;
+use crate::neighbor::{Entry, NeighborList};
 
 /// Pairs evaluated side by side: two AVX2 registers of `f64`.
 pub const LANES: usize = 8;
@@ -293,9 +293,11 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let mut reader = Reader {
         list,
         first: list.offsets()[block.lo] as usize,
+        entries: &list.entries()[list.offsets()[block.lo] as usize..list.offsets()[hi] as usize],
         next: 0,
         end: (list.offsets()[hi] - list.offsets()[block.lo]) as usize,
         owner: block.lo,
+        owner_end: (list.offsets()[block.lo + 1] - list.offsets()[block.lo]) as usize,
         prefetching,
         single: inp.table.n_materials() == 1,
         worst: 0.0,
@@ -356,11 +358,15 @@ struct Reader<'l> {
     list: &'l NeighborList,
     /// Index in the list of the block's first pair.
     first: usize,
+    /// The block's pairs.
+    entries: &'l [Entry],
     /// The block's next pair to read, and the number of its pairs.
     next: usize,
     end: usize,
-    /// The particle that owns the pair read last.
+    /// The particle that owns the pair read last, and the end of its row (in the numbering of
+    /// `next`).
     owner: usize,
+    owner_end: usize,
     prefetching: bool,
     /// Whether the scene has one material (its parameters are set in every lane once).
     single: bool,
@@ -395,16 +401,16 @@ impl Reader<'_> {
         pairs: &mut [(usize, usize); LANES],
     ) -> usize {
         let offsets = self.list.offsets();
-        let entries = self.list.entries();
         let mut l = 0;
         while l < LANES && self.next < self.end {
             let q = self.next;
             self.next += 1;
-            while offsets[self.owner + 1] as usize <= self.first + q {
+            while self.owner_end <= q {
                 self.owner += 1;
+                self.owner_end = offsets[self.owner + 1] as usize - self.first;
                 self.ahead::<T, PREDICTED>(inp, slots, self.owner);
             }
-            let (a, e) = (self.owner, entries[self.first + q]);
+            let (a, e) = (self.owner, at(self.entries, q));
             let b = e.j as usize;
             let branch = branch(inp, a, e);
             let (ra, rb) = (at(inp.radius, a), at(inp.radius, b));
@@ -456,7 +462,7 @@ fn scatter<T: TangentialLaw>(
     sums: &mut Sums,
     inp: &ForceInputs<'_>,
 ) {
-    let e = reader.list.entries()[reader.first + q];
+    let e = at(reader.entries, q);
     let force = o.force.get(l);
     if T::ACTIVE {
         springs[q] = o.spring.get(l);

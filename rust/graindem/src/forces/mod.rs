@@ -298,7 +298,8 @@ pub const CLEAN: PassSummary = PassSummary {
 
 /// `v[i]` for an index the neighbour list keeps in range: partners are below n and images below
 /// 27 (invariants of `NeighborList`), and [`pair_pass`] checks once that every per-particle
-/// slice has length n and every per-pair slice one element per pair.
+/// slice has length n and every per-pair slice one element per pair; a block's pairs are read
+/// below their count (`lanes::Reader`).
 #[inline(always)]
 fn at<T: Copy>(v: &[T], i: usize) -> T {
     debug_assert!(i < v.len());
