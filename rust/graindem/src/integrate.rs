@@ -465,3 +465,230 @@ fn kinetic_energy(sum: f64, v: &[Vec3], w: &[Vec3], mass: &[f64], inertia: Optio
     }
     e.iter().fold(sum, |sum, e| sum + e)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Uniform in [−1, 1) from a 64-bit LCG.
+    fn lcg(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    fn vectors(n: usize, scale: f64, s: &mut u64) -> Vec<Vec3> {
+        (0..n)
+            .map(|_| Vec3::new(lcg(s), lcg(s), lcg(s)) * scale)
+            .collect()
+    }
+
+    /// The state a sweep works on.
+    #[derive(Clone, PartialEq, Debug)]
+    struct State {
+        x: Vec<Vec3>,
+        v: Vec<Vec3>,
+        w: Vec<Vec3>,
+        f: Vec<Vec3>,
+        t: Vec<Vec3>,
+        dv: Vec<Vec3>,
+        dw: Vec<Vec3>,
+        r: Vec<Vec3>,
+    }
+
+    /// The sweep as `Sweep`'s doc comment defines it: particle after particle through steps
+    /// 0–4, the energies summed within chunks of `CHUNK` and then in chunk order.
+    fn by_definition(s: &Sweep<'_>, st: &mut State, p: &Inertial<'_>) -> SweepReport {
+        let n = st.x.len();
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        let energy = |k: usize, v: &Vec3, w: &Vec3| {
+            let mut e = 0.5 * p.mass[k] * v.norm_squared();
+            if s.rotation {
+                e += 0.5 * p.inertia[k] * w.norm_squared();
+            }
+            e
+        };
+        let (mut worst, mut positions_finite, mut forces_finite) = (0.0f64, true, true);
+        let mut kinetic = vec![0.0; n.div_ceil(CHUNK)];
+        let damping = !st.dv.is_empty();
+        for k in 0..n {
+            if let Some(c) = &s.completion {
+                let (a, b) = (
+                    c.mirror_offsets[k] as usize,
+                    c.mirror_offsets[k + 1] as usize,
+                );
+                c.mirrors.add_range(a, b, &mut st.f[k], &mut st.t[k]);
+                if let Some((g, gamma, gamma_r)) = c.body {
+                    let (vd, wd) = if c.predicted && damping {
+                        (st.dv[k], st.dw[k])
+                    } else {
+                        (st.v[k], st.w[k])
+                    };
+                    st.f[k] += g * c.mass[k] - vd * gamma;
+                    if gamma_r > 0.0 {
+                        st.t[k] -= wd * gamma_r;
+                    }
+                    forces_finite &= finite(&st.f[k]) && finite(&st.t[k]);
+                }
+            }
+            if let Some(h0) = s.pending_kick {
+                st.v[k] += st.f[k] * (h0 * p.inv_mass[k]);
+                if s.rotation {
+                    st.w[k] += st.t[k] * (h0 * p.inv_inertia[k]);
+                }
+                if s.kinetic == KineticAt::AfterPendingKick {
+                    kinetic[k / CHUNK] += energy(k, &st.v[k], &st.w[k]);
+                }
+            }
+            st.v[k] += st.f[k] * (s.kick * p.inv_mass[k]);
+            if s.rotation {
+                st.w[k] += st.t[k] * (s.kick * p.inv_inertia[k]);
+            }
+            if s.kinetic == KineticAt::AfterKick {
+                kinetic[k / CHUNK] += energy(k, &st.v[k], &st.w[k]);
+            }
+            if s.drift {
+                st.x[k] = match &s.map {
+                    None => st.x[k] + st.v[k] * s.dt,
+                    Some(map) => map * st.x[k] + st.v[k] * s.dt,
+                };
+                positions_finite &= finite(&st.x[k]);
+            }
+            if !st.r.is_empty() {
+                if let Some(map) = &s.map {
+                    st.r[k] = map * st.r[k];
+                }
+                worst = worst.max((st.x[k] - st.r[k]).norm_squared());
+            }
+            if let (Some(hp), true) = (s.predict, damping) {
+                st.dv[k] = st.v[k] + st.f[k] * (hp * p.inv_mass[k]);
+                if s.rotation {
+                    st.dw[k] = st.w[k] + st.t[k] * (hp * p.inv_inertia[k]);
+                }
+            }
+        }
+        SweepReport {
+            max_displacement2: worst,
+            kinetic: (s.kinetic != KineticAt::None).then(|| kinetic.iter().sum()),
+            positions_finite,
+            forces_finite,
+        }
+    }
+
+    #[test]
+    fn the_loops_give_the_bits_of_the_particle_by_particle_definition() {
+        // Three chunks, the last one partial, and a partial piece.
+        let n = 2 * CHUNK + PIECE + 17;
+        let mut seed = 7;
+        let s = &mut seed;
+        let mass: Vec<f64> = (0..n).map(|_| 1.5 + lcg(s)).collect();
+        let inertia: Vec<f64> = (0..n).map(|_| 0.7 + 0.5 * lcg(s)).collect();
+        let inv_mass: Vec<f64> = mass.iter().map(|m| 1.0 / m).collect();
+        let inv_inertia: Vec<f64> = inertia.iter().map(|i| 1.0 / i).collect();
+        let offsets: Vec<u32> = std::iter::once(0)
+            .chain((0..n).scan(0u32, |o, k| {
+                *o += (k % 4) as u32;
+                Some(*o)
+            }))
+            .collect();
+        let slots = offsets[n] as usize;
+        let map = Mat3::identity() + Mat3::from_fn(|i, j| 1e-3 * ((i + 2 * j) as f64 - 2.5));
+        let mut cases = 0;
+        for rotation in [false, true] {
+            let stride = if rotation { 2 } else { 1 };
+            let mirrors = Mirrors::from_data(vectors(slots * stride, 0.3, s), stride);
+            for damping in [false, true] {
+                let start = State {
+                    x: vectors(n, 1.0, s),
+                    v: vectors(n, 0.5, s),
+                    w: vectors(n, 0.5, s),
+                    f: vectors(n, 2.0, s),
+                    t: vectors(n, 2.0, s),
+                    dv: if damping {
+                        vectors(n, 0.5, s)
+                    } else {
+                        Vec::new()
+                    },
+                    dw: if damping {
+                        vectors(n, 0.5, s)
+                    } else {
+                        Vec::new()
+                    },
+                    r: vectors(n, 1.0, s),
+                };
+                let bodies = [
+                    None,
+                    Some((Vec3::new(0.0, 0.0, -9.8), 0.3, 0.0)),
+                    Some((Vec3::zeros(), 0.2, 0.1)),
+                ];
+                for body in bodies {
+                    for completing in [false, true] {
+                        for pending_kick in [None, Some(0.005)] {
+                            for with_map in [false, true] {
+                                for kinetic in [
+                                    KineticAt::None,
+                                    KineticAt::AfterPendingKick,
+                                    KineticAt::AfterKick,
+                                ] {
+                                    let sweep = Sweep {
+                                        dt: 0.01,
+                                        completion: completing.then_some(Completion {
+                                            mirror_offsets: &offsets,
+                                            mirrors: &mirrors,
+                                            body,
+                                            mass: &mass,
+                                            predicted: damping,
+                                        }),
+                                        pending_kick,
+                                        kick: 0.005,
+                                        drift: true,
+                                        map: with_map.then_some(map),
+                                        rotation,
+                                        predict: damping.then_some(0.005),
+                                        kinetic,
+                                    };
+                                    let p = Inertial {
+                                        mass: &mass,
+                                        inertia: &inertia,
+                                        inv_mass: &inv_mass,
+                                        inv_inertia: &inv_inertia,
+                                    };
+                                    let mut want = start.clone();
+                                    let expected = by_definition(&sweep, &mut want, &p);
+                                    let mut got = start.clone();
+                                    let report = sweep.run(SweepArrays {
+                                        position: &mut got.x,
+                                        velocity: &mut got.v,
+                                        angular_velocity: &mut got.w,
+                                        force: &mut got.f,
+                                        torque: &mut got.t,
+                                        damping: (&mut got.dv, &mut got.dw),
+                                        mass: &mass,
+                                        inertia: &inertia,
+                                        inv_mass: &inv_mass,
+                                        inv_inertia: &inv_inertia,
+                                        reference: &mut got.r,
+                                    });
+                                    assert_eq!(got, want, "state, case {cases}");
+                                    assert_eq!(
+                                        report.kinetic, expected.kinetic,
+                                        "energy, case {cases}"
+                                    );
+                                    assert_eq!(
+                                        report.max_displacement2,
+                                        expected.max_displacement2
+                                    );
+                                    assert_eq!(report.positions_finite, expected.positions_finite);
+                                    assert_eq!(report.forces_finite, expected.forces_finite);
+                                    cases += 1;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(cases, 2 * 2 * 3 * 2 * 2 * 2 * 3);
+    }
+}

@@ -173,6 +173,14 @@ impl Mirrors {
     }
 }
 
+#[cfg(test)]
+impl Mirrors {
+    /// Slots holding `data`, `stride` vectors each (for tests of their readers).
+    pub(crate) fn from_data(data: Vec<Vec3>, stride: usize) -> Self {
+        Mirrors { data, stride }
+    }
+}
+
 /// Shared write access to slots of which each index is written by exactly one pair.
 #[derive(Clone, Copy)]
 struct SlotWriter {
