@@ -15,7 +15,7 @@
 use rayon::prelude::*;
 
 use crate::error::{invalid, Result};
-use crate::forces::Mirrors;
+use crate::forces::{add_body_force, Mirrors};
 use crate::math::{Mat3, Vec3};
 use crate::region::Tail;
 
@@ -385,7 +385,7 @@ impl Completion<'_> {
             let (a, b) = (offsets[m] as usize, offsets[m + 1] as usize);
             self.mirrors.add_range(a, b, f, t);
         }
-        let Some((g, gamma, gamma_r)) = self.body else {
+        let Some(body) = self.body else {
             return true;
         };
         let (vd, wd) = match (self.predicted, d) {
@@ -395,10 +395,7 @@ impl Completion<'_> {
         let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
         let mut ok = true;
         for (m, (f, t)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
-            *f += g * self.mass[lo + m] - vd[m] * gamma;
-            if gamma_r > 0.0 {
-                *t -= wd[m] * gamma_r;
-            }
+            add_body_force(body, self.mass[lo + m], (vd[m], wd[m]), f, t);
             ok &= finite(f) && finite(t);
         }
         ok

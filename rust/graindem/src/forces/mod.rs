@@ -92,10 +92,14 @@ impl BodyForces<'_> {
 
     #[inline(always)]
     fn apply(&self, k: usize, f: &mut Vec3, t: &mut Vec3) {
-        *f += self.gravity * self.mass[k] - self.velocity[k] * self.damping;
-        if self.rotational_damping > 0.0 {
-            *t -= self.angular_velocity[k] * self.rotational_damping;
-        }
+        let terms = (self.gravity, self.damping, self.rotational_damping);
+        add_body_force(
+            terms,
+            self.mass[k],
+            (self.velocity[k], self.angular_velocity[k]),
+            f,
+            t,
+        );
     }
 
     /// Adds the body forces to every particle (when bonds came between contacts and these).
@@ -106,6 +110,22 @@ impl BodyForces<'_> {
             .enumerate()
             .with_min_len(1024)
             .for_each(|(k, (f, t))| self.apply(k, f, t));
+    }
+}
+
+/// Adds the body forces (g, γ_b, γ_r) of one particle of mass `m` and dashpot velocities
+/// (v, ω): f += m g − γ_b v, T −= γ_r ω (thesis §3.2.5).
+#[inline(always)]
+pub(crate) fn add_body_force(
+    (g, gamma, gamma_r): (Vec3, f64, f64),
+    m: f64,
+    (v, w): (Vec3, Vec3),
+    f: &mut Vec3,
+    t: &mut Vec3,
+) {
+    *f += g * m - v * gamma;
+    if gamma_r > 0.0 {
+        *t -= w * gamma_r;
     }
 }
 
