@@ -66,7 +66,7 @@ def main() -> None:
             print(f"  {key[0][0]:52s} {key[1]} thread(s): "
                   f"{p.n * args.steps / seconds[key][-1] / 1e6:6.2f} M particle-steps/s",
                   flush=True)
-    ref = {th: report.Timing(p.n, args.steps, tuple(seconds[(VARIANTS[0], th)])).median
+    ref = {th: report.Timing(p.n, args.steps, tuple(seconds[(VARIANTS[0], th)]))
            for th in (1, 2)}
     lines = ["| variant | threads | z | M particle-steps/s (median / best) | ns per particle-step "
              "(median) | cost relative to linear frictionless |", "|---|---|---|---|---|---|"]
@@ -74,14 +74,15 @@ def main() -> None:
         t = report.Timing(p.n, args.steps, tuple(seconds[(v, th)]))
         z = 2.0 * len(sim.contacts()["i"]) / p.n
         lines.append(f"| {v[0]} | {th} | {z:.3f} | {t.median / 1e6:.2f} / {t.best / 1e6:.2f} | "
-                     f"{1e9 / t.median:.1f} | {ref[th] / t.median:.2f} |")
+                     f"{1e9 / t.median:.1f} | {ref[th].paired(t):.2f} |")
     body = "\n".join([
         "## Cost of the model features (`benchmarks/feature_cost.py`)",
         "",
         f"Machine: {machine}. The S-Hertz N = {p.n} static packing under each law (same "
         "geometry, so the same contacts; the linear law is S-linear's k_n = 1e8 N/m), "
         f"{args.steps} steps × {args.reps} round-robin runs. The machine is shared: compare "
-        "within one run.",
+        "within one run. The relative cost is the median over runs of the ratio within one "
+        "round (`report.Timing.paired`).",
         "",
         *lines,
     ])

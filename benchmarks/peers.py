@@ -76,7 +76,9 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
     seconds: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
     z: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
     for rep in range(reps):
-        for code, threads in configs:
+        # Forward, then backward (ABBA): a drift of the host's speed that is linear in time
+        # then weighs on every configuration alike.
+        for code, threads in configs if rep % 2 == 0 else configs[::-1]:
             if code == "graindem":
                 s, zz = graindem_time(p, spec, threads, steps)
             else:
@@ -109,21 +111,24 @@ def table(rows) -> str:
 
 def ratios(rows) -> str:
     by = {(r[0], r[1], r[2], r[3]): r[5] for r in rows}
-    out = ["| scene | N | threads | graindem / LAMMPS (median) | graindem / LAMMPS (best) |",
-           "|---|---|---|---|---|"]
+    out = ["| scene | N | threads | graindem / LAMMPS (paired) | (median / median) | "
+           "(best / best) |", "|---|---|---|---|---|---|"]
     scenes = sorted({(r[0], r[1]) for r in rows}, key=lambda s: (s[1], s[0]))
     for name, n in scenes:
         for th in (1, 2):
             g_, lmp = by[(name, n, "graindem", th)], by[(name, n, "LAMMPS", th)]
-            out.append(f"| {name} | {n} | {th} | {g_.median / lmp.median:.2f} | "
-                       f"{g_.best / lmp.best:.2f} |")
-    out += ["", "| scene | N | graindem 1→2 threads (median) | LAMMPS 1→2 ranks (median) |",
-            "|---|---|---|---|"]
+            out.append(f"| {name} | {n} | {th} | {g_.paired(lmp):.2f} | "
+                       f"{g_.median / lmp.median:.2f} | {g_.best / lmp.best:.2f} |")
+    out += ["", "| scene | N | graindem 1→2 threads (paired / median ratio) | "
+            "LAMMPS 1→2 ranks (paired / median ratio) |", "|---|---|---|---|"]
     for name, n in scenes:
         g1, g2 = by[(name, n, "graindem", 1)], by[(name, n, "graindem", 2)]
         l1, l2 = by[(name, n, "LAMMPS", 1)], by[(name, n, "LAMMPS", 2)]
-        out.append(f"| {name} | {n} | {g2.median / g1.median:.2f} | "
-                   f"{l2.median / l1.median:.2f} |")
+        out.append(f"| {name} | {n} | {g2.paired(g1):.2f} / {g2.median / g1.median:.2f} | "
+                   f"{l2.paired(l1):.2f} / {l2.median / l1.median:.2f} |")
+    out += ["", "Paired: the median over repetitions of the ratio within one repetition, whose "
+            "runs lie seconds apart; it cancels the host's drift over minutes, which the ratio "
+            "of two medians does not."]
     return "\n".join(out)
 
 
@@ -169,8 +174,8 @@ def main() -> None:
         f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles; graindem "
         "release build. Particle-steps per second = N × steps / loop time, best / median / "
         f"slowest of {args.reps} round-robin runs (graindem 1 thread, 2 threads, LAMMPS 1 rank, "
-        "2 ranks, repeated). The machine is shared with other work: only the ratios of one run "
-        "are meaningful.",
+        "2 ranks, then the same backwards, repeated). The machine is shared with other work: "
+        "only the ratios of one run are meaningful.",
         "",
         "Same static configuration in both codes before timing (contact pressure from the pair "
         "virial, contacts = touching pairs):",

@@ -9,6 +9,7 @@ import os
 import platform
 import re
 import shlex
+import statistics
 import subprocess
 import sys
 import time
@@ -93,13 +94,21 @@ class Timing:
 
     @property
     def median(self) -> float:
-        r = self.rates()
-        k = len(r)
-        return r[k // 2] if k % 2 else 0.5 * (r[k // 2 - 1] + r[k // 2])
+        return statistics.median(self.rates())
 
     @property
     def slowest(self) -> float:
         return self.rates()[0]
+
+    def paired(self, other: Timing) -> float:
+        """Median over repetitions k of (rate of run k here) / (rate of run k of ``other``).
+
+        The scripts time their variants round-robin, so run k of each lies within seconds of
+        the others, while the host's speed drifts by up to a factor of two over minutes: a
+        ratio taken within each round cancels that drift, a ratio of two medians does not.
+        """
+        return statistics.median(self.n * self.steps * b / (other.n * other.steps * a)
+                                 for a, b in zip(self.seconds, other.seconds, strict=True))
 
     def ms_per_step(self) -> tuple[float, float]:
         """(minimum, median) milliseconds per step."""
