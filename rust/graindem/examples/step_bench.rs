@@ -3,11 +3,14 @@
 //! S-linear contact law. For profiling without Python:
 //!
 //! ```text
-//! cargo run --release --example step_bench -- packing.bin hertz|linear threads steps [runs [auto|off|on]]
+//! cargo run --release --example step_bench -- packing.bin hertz|linear threads steps \
+//!     [runs [auto|off|on [baseline|avx2|avx512]]]
 //! ```
 //!
-//! The last argument pins whether the pair pass prefetches (`auto`, the default, lets the
-//! simulation choose by timing; each line ends with the choice in use).
+//! The sixth argument pins whether the pair pass prefetches (`auto`, the default, lets the
+//! simulation choose by timing), the seventh the vector instructions of the hot loops (the
+//! widest the processor has by default; a wider one than it has falls back to that). Each line
+//! ends with the choices in use.
 //!
 //! After the set-up (printed with its duration, so that a profiler can attach to the process
 //! from then on) it times `runs` runs of `steps` steps each and prints, per run, the wall time
@@ -44,6 +47,7 @@ fn cpu_seconds() -> f64 {
 use graindem::contact::{
     Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
 };
+use graindem::cpu::VectorUnit;
 use graindem::forces::Prefetch;
 use graindem::particles::ParticlesInit;
 use graindem::periodic_box::{Boundary, PeriodicBox};
@@ -58,8 +62,11 @@ fn read_f64s(bytes: &[u8]) -> Vec<f64> {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if !(5..=7).contains(&args.len()) {
-        eprintln!("usage: step_bench packing.bin hertz|linear threads steps [runs [auto|off|on]]");
+    if !(5..=8).contains(&args.len()) {
+        eprintln!(
+            "usage: step_bench packing.bin hertz|linear threads steps \
+             [runs [auto|off|on [baseline|avx2|avx512]]]"
+        );
         std::process::exit(2);
     }
     let bytes = std::fs::read(&args[1]).expect("readable packing file");
@@ -80,6 +87,13 @@ fn main() {
         Some("off") => Some(Prefetch::Off),
         Some("on") => Some(Prefetch::Partners),
         Some(other) => panic!("prefetch must be auto, off or on, not {other}"),
+    };
+    let vector = match args.get(7).map(String::as_str) {
+        None => VectorUnit::detect(),
+        Some("baseline") => VectorUnit::Baseline,
+        Some("avx2") => VectorUnit::Avx2,
+        Some("avx512") => VectorUnit::Avx512,
+        Some(other) => panic!("the vector unit must be baseline, avx2 or avx512, not {other}"),
     };
     let t_setup = Instant::now();
     let (rss_before, _) = resident();
@@ -140,6 +154,7 @@ fn main() {
     if let Some(p) = pin {
         sim.pin_prefetch(p);
     }
+    sim.pin_vector_unit(vector);
     sim.ensure_forces().expect("stable");
     let list = sim.neighbors().expect("a contact law builds a list");
     let (rss, peak) = resident();
@@ -160,13 +175,14 @@ fn main() {
         let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
         println!(
             "{} N = {n}, {threads} thread(s), {steps} steps: {:.1} ns per particle-step (wall), \
-             {:.1} ns CPU, {} builds, {} contacts, prefetch {:?}",
+             {:.1} ns CPU, {} builds, {} contacts, prefetch {:?}, {:?}",
             args[2],
             wall * per,
             cpu * per,
             sim.neighbor_builds(),
             sim.contact_records().len(),
             sim.prefetch(),
+            sim.vector_unit(),
         );
     }
 }

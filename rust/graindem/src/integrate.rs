@@ -14,6 +14,7 @@
 
 use rayon::prelude::*;
 
+use crate::cpu::VectorUnit;
 use crate::error::{invalid, Result};
 use crate::forces::{add_body_force, Mirrors};
 use crate::math::{Mat3, Vec3};
@@ -128,6 +129,9 @@ pub(crate) struct Sweep<'a> {
     pub rotation: bool,
     pub predict: Option<f64>,
     pub kinetic: KineticAt,
+    /// The instructions the sweep's loops are compiled for (capped at what the processor has):
+    /// the speed changes, not the bits.
+    pub vector: VectorUnit,
 }
 
 /// The per-particle arrays a [`Sweep`] reads and writes, in internal order.
@@ -205,7 +209,6 @@ impl Sweep<'_> {
         let dw = pieces(with_damping.then_some(a.damping.1), CHUNK, count);
         let s = *self;
         let tail = Tail::new(count);
-        let avx2 = crate::cpu::avx2();
         let chunks: Vec<ChunkReport> = a
             .position
             .par_chunks_mut(CHUNK)
@@ -232,7 +235,7 @@ impl Sweep<'_> {
                     dv,
                     dw,
                 };
-                let out = s.chunk_on(avx2, chunk, &inertial);
+                let out = s.chunk_on(chunk, &inertial);
                 tail.finish();
                 out
             })
@@ -245,21 +248,30 @@ impl Sweep<'_> {
         }
     }
 
-    /// [`Sweep::chunk`], compiled for AVX2 when `avx2` (the processor has it, `cpu::avx2`).
-    fn chunk_on(&self, avx2: bool, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
-        #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: the caller checked that the processor has AVX2.
-            return unsafe { self.chunk_avx2(c, p) };
+    /// [`Sweep::chunk`], compiled for [`Sweep::vector`] or the widest unit of this processor
+    /// below it.
+    fn chunk_on(&self, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
+        match self.vector.at_most() {
+            // SAFETY (both arms): `at_most` returns only units the processor has.
+            #[cfg(target_arch = "x86_64")]
+            VectorUnit::Avx512 => unsafe { self.chunk_avx512(c, p) },
+            #[cfg(target_arch = "x86_64")]
+            VectorUnit::Avx2 => unsafe { self.chunk_avx2(c, p) },
+            _ => self.chunk(c, p),
         }
-        let _ = avx2;
-        self.chunk(c, p)
     }
 
     /// [`Sweep::chunk`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn chunk_avx2(&self, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
+        self.chunk(c, p)
+    }
+
+    /// [`Sweep::chunk`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+    fn chunk_avx512(&self, c: Chunk<'_>, p: &Inertial<'_>) -> ChunkReport {
         self.chunk(c, p)
     }
 
@@ -644,6 +656,8 @@ mod tests {
                                         rotation,
                                         predict: damping.then_some(0.005),
                                         kinetic,
+                                        // Each compiled version in turn.
+                                        vector: VectorUnit::ALL[cases % 3],
                                     };
                                     let p = Inertial {
                                         mass: &mass,

@@ -22,7 +22,7 @@
 
 pub mod bonds;
 pub mod contact;
-mod cpu;
+pub mod cpu;
 pub mod error;
 pub mod fire;
 pub mod forces;

@@ -26,6 +26,7 @@ use crate::contact::{
     ContactModel, Frictionless, HertzKuwabaraKono, LinearSpringDashpot, LinearTangential,
     MindlinTangential, NormalLaw, NormalModel, PairForce, PairTable, TangentialModel,
 };
+use crate::cpu::VectorUnit;
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
 use crate::forces::{
     complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary, Prefetch,
@@ -158,6 +159,8 @@ pub struct Simulation {
     pub(crate) incomplete: bool,
     /// Whether the pair pass prefetches, chosen by timing it ([`crate::tune`]).
     pub(crate) prefetch: Autotuner<Prefetch, 2>,
+    /// The instructions the hot loops run on: the widest the processor has, unless pinned.
+    pub(crate) vector: VectorUnit,
     pub(crate) pool: Arc<Workers>,
 }
 
@@ -205,6 +208,7 @@ impl Simulation {
             dashpots_at_rest: false,
             incomplete: false,
             prefetch: Autotuner::new(Prefetch::ALL),
+            vector: VectorUnit::detect(),
             pool: Arc::new(pool),
         };
         sim.rebuild_neighbors()?;
@@ -264,6 +268,15 @@ impl Simulation {
     /// the speed (for tests and benchmarks of the choice itself).
     pub fn pin_prefetch(&mut self, p: Prefetch) {
         self.prefetch = Autotuner::new([p, p]);
+    }
+    /// The vector instructions the pair pass and the integrator sweep run on.
+    pub fn vector_unit(&self) -> VectorUnit {
+        self.vector
+    }
+    /// Makes the hot loops run on `unit`, or on the widest unit of this processor where that is
+    /// narrower; results do not change, only the speed (for tests and benchmarks).
+    pub fn pin_vector_unit(&mut self, unit: VectorUnit) {
+        self.vector = unit.at_most();
     }
     fn rotation(&self) -> bool {
         self.model.is_some_and(|m| m.has_friction())
@@ -619,6 +632,7 @@ impl Simulation {
                     mirrors: &mut w.mirrors,
                     records: record.then_some(&mut self.contacts),
                     prefetch,
+                    vector: self.vector,
                 };
                 let start = Instant::now();
                 summary = match (model.normal, predicted) {
@@ -894,6 +908,7 @@ impl Simulation {
             rotation,
             predict,
             kinetic,
+            vector: self.vector,
         };
         let report = sweep.run(SweepArrays {
             position: &mut w.position,
@@ -1233,6 +1248,7 @@ struct Outputs<'a> {
     /// Where the touching pairs go, on a recording evaluation.
     records: Option<&'a mut Vec<ContactRecord>>,
     prefetch: Prefetch,
+    vector: VectorUnit,
 }
 
 fn dispatch_t<N: NormalLaw, const P: bool>(
@@ -1241,16 +1257,18 @@ fn dispatch_t<N: NormalLaw, const P: bool>(
     list: &NeighborList,
     o: Outputs<'_>,
 ) -> PassSummary {
-    let (s, f, t, m, r, p) = (
-        o.springs, o.force, o.torque, o.mirrors, o.records, o.prefetch,
+    let (s, f, t, m, r, p, v) = (
+        o.springs, o.force, o.torque, o.mirrors, o.records, o.prefetch, o.vector,
     );
     match model.tangential {
         TangentialModel::Frictionless => {
-            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, p)
+            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, p, v)
         }
-        TangentialModel::Linear => pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, p),
+        TangentialModel::Linear => {
+            pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, p, v)
+        }
         TangentialModel::Mindlin => {
-            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, p)
+            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, p, v)
         }
     }
 }

@@ -11,7 +11,9 @@
 //!
 //! Whether the pass prefetches partners is chosen by timing it (`graindem::tune`), so it may
 //! differ from one run to the next; a prefetch only hints the cache, so a run pinned to either
-//! choice must give the same bits too.
+//! choice must give the same bits too. So must the versions of the lane kernel and of the
+//! integrator sweep compiled for each vector unit (baseline, AVX2, AVX-512), of which a
+//! simulation runs the widest its processor has: each is pinned in turn, up to that widest.
 
 mod common;
 
@@ -19,6 +21,7 @@ use common::{assert_same_bits, lattice_scene, HERTZ_MINDLIN, LINEAR_FRICTIONAL};
 use graindem::contact::{
     Attraction, ContactModel, NormalModel, PairParams, PairTable, TangentialModel,
 };
+use graindem::cpu::VectorUnit;
 use graindem::forces::Prefetch;
 use graindem::integrate::Integrator;
 use graindem::{Mat3, Simulation, StepParams, Vec3};
@@ -115,5 +118,35 @@ fn prefetching_partners_or_not_gives_identical_bits() {
         });
         assert!(states[0].contacts.len() > 500, "{what}: too few contacts");
         assert_same_bits(&states[0], &states[1], &what);
+    }
+}
+
+#[test]
+fn every_vector_unit_gives_identical_bits() {
+    let units: Vec<VectorUnit> = VectorUnit::ALL
+        .into_iter()
+        .filter(|&u| u <= VectorUnit::detect())
+        .collect();
+    let cases = [
+        (NormalModel::Linear, Integrator::VelocityVerletPredicted),
+        (NormalModel::Hertz, Integrator::VelocityVerlet),
+    ];
+    for (normal, integrator) in cases {
+        let states: Vec<_> = units
+            .iter()
+            .map(|&u| {
+                let mut sim = scene(normal, integrator);
+                sim.pin_vector_unit(u);
+                assert_eq!(sim.vector_unit(), u, "the pin did not hold");
+                sim.run(STEPS).expect("run");
+                (u, sim.export_state())
+            })
+            .collect();
+        let (first, reference) = &states[0];
+        assert!(reference.contacts.len() > 500, "too few contacts");
+        for (u, state) in &states[1..] {
+            let what = format!("{normal:?}, {integrator:?}: {u:?} against {first:?}");
+            assert_same_bits(reference, state, &what);
+        }
     }
 }

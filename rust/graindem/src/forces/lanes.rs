@@ -21,11 +21,14 @@ use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::{TangentialLaw, Trial};
 use crate::contact::{NormalLaw, PairParams};
+use crate::cpu::VectorUnit;
 use crate::math::Vec3;
 use crate::neighbor::{Entry, NeighborList};
 
-/// Pairs evaluated side by side: two AVX2 registers of `f64`.
-pub const LANES: usize = 8;
+/// Pairs evaluated side by side: two AVX-512 registers of `f64`, or four AVX2 ones. On an AMD
+/// EPYC host sixteen ran S-Hertz 7 % faster than eight with AVX2, and 10 % with AVX-512; on an
+/// Intel one, four to sixteen ran alike (`docs/decisions.md`).
+pub const LANES: usize = 16;
 
 /// One `f64` per lane.
 type Lane = [f64; LANES];
@@ -225,12 +228,12 @@ impl Sums {
     }
 }
 
-/// Whether this processor runs [`block_pairs`]. It needs AVX2: with the two-lane vectors of
-/// baseline x86-64 the gathers cost more than the arithmetic saves, and the pass evaluates pairs
-/// one by one instead. The pass also keeps to one by one without friction, where a pair costs
-/// a root and two divisions and the gathers again cost more than they save.
-pub(super) fn available() -> bool {
-    crate::cpu::avx2()
+/// Whether the pass evaluates pairs side by side on `unit`. It needs AVX2 at least: with the
+/// two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves, and the
+/// pass evaluates pairs one by one instead. The pass also keeps to one by one without friction,
+/// where a pair costs a root and two divisions and the gathers again cost more than they save.
+pub(super) fn pays_on(unit: VectorUnit) -> bool {
+    unit.at_most() >= VectorUnit::Avx2
 }
 
 /// One block's share of the first sweep.
@@ -247,24 +250,36 @@ pub(super) struct BlockJob<'s, 'a> {
 
 /// The own pairs of every particle of the job's block (as `own_pairs` evaluates them one
 /// particle after the other, without records): sums into the block's forces and torques,
-/// opposite forces into the block or the mirror slots, springs advanced. The pass calls it
-/// where [`available`] holds; elsewhere it gives the same bits, compiled for the baseline
-/// processor.
+/// opposite forces into the block or the mirror slots, springs advanced, compiled for `unit`
+/// or the widest unit of this processor below it. The pass calls it where [`pays_on`] holds;
+/// elsewhere it gives the same bits, compiled for the baseline processor.
 pub(super) fn block_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     job: BlockJob<'_, '_>,
+    unit: VectorUnit,
 ) -> PassSummary {
-    #[cfg(target_arch = "x86_64")]
-    if available() {
-        // SAFETY: the processor has AVX2 (just checked).
-        return unsafe { block_pairs_avx2::<N, T, PREDICTED>(job) };
+    match unit.at_most() {
+        // SAFETY (both arms): `at_most` returns only units the processor has.
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx512 => unsafe { block_pairs_avx512::<N, T, PREDICTED>(job) },
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx2 => unsafe { block_pairs_avx2::<N, T, PREDICTED>(job) },
+        _ => lane_sweep::<N, T, PREDICTED>(job),
     }
-    lane_sweep::<N, T, PREDICTED>(job)
 }
 
 /// [`lane_sweep`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn block_pairs_avx2<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
+    job: BlockJob<'_, '_>,
+) -> PassSummary {
+    lane_sweep::<N, T, PREDICTED>(job)
+}
+
+/// [`lane_sweep`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+fn block_pairs_avx512<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     job: BlockJob<'_, '_>,
 ) -> PassSummary {
     lane_sweep::<N, T, PREDICTED>(job)

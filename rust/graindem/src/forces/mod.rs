@@ -14,9 +14,10 @@
 //! touches springs or torques. On request the first sweep records every touching pair (for
 //! measurements and checkpoints).
 //!
-//! With friction and a processor with AVX2, the first sweep evaluates a block's touching pairs
-//! several at a time (`lanes.rs`); otherwise, and whenever it records, one by one
-//! (`own_pairs`). Both call `contact::pair`, and add in the same order: the same bits.
+//! With friction and a processor with AVX2 or AVX-512 (`crate::cpu::VectorUnit`), the first
+//! sweep evaluates a block's touching pairs several at a time (`lanes.rs`); otherwise, and
+//! whenever it records, one by one (`own_pairs`). Both call `contact::pair`, and add in the
+//! same order: the same bits.
 
 mod lanes;
 
@@ -26,6 +27,7 @@ use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::TangentialLaw;
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
+use crate::cpu::VectorUnit;
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{Entry, NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 use crate::region::Tail;
@@ -394,7 +396,8 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
 /// particle's sum of its own pairs is finite (which holds exactly when every pair's force is).
 /// With `records` it refills that vector with the touching pairs sorted by (i, j), in its own
 /// allocation: at N = 10⁶ the records take ~380 MB, and memory freshly mapped for them at every
-/// recording step cost more than the step itself. `prefetch` changes the speed only.
+/// recording step cost more than the step itself. `prefetch` and `vector` (the instructions
+/// the lane kernel is compiled for, capped at what the processor has) change the speed only.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
@@ -405,6 +408,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     mirrors: &mut Mirrors,
     records: Option<&mut Vec<ContactRecord>>,
     prefetch: Prefetch,
+    vector: VectorUnit,
 ) -> PassSummary {
     let record = records.is_some();
     let n = force.len();
@@ -456,15 +460,16 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         if T::ACTIVE {
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
-        if T::ACTIVE && !record && lanes::available() {
-            summary = lanes::block_pairs::<N, T, PREDICTED>(lanes::BlockJob {
+        if T::ACTIVE && !record && lanes::pays_on(vector) {
+            let job = lanes::BlockJob {
                 inp,
                 list,
                 springs: xi,
                 block: Block { lo, f, t },
                 slots,
                 prefetching,
-            });
+            };
+            summary = lanes::block_pairs::<N, T, PREDICTED>(job, vector);
         } else {
             for m in 0..f.len() {
                 if prefetching && lo + m + PREFETCH_AHEAD < n {
