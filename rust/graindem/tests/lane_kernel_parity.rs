@@ -7,7 +7,8 @@
 //! the last of its run) must agree bit for bit. The scene is the random, frictional, damped,
 //! sheared one of `thread_count_parity.rs` with two materials, in which contacts form, slide and
 //! open; it is run for the linear law (both Verlet variants, the predicted one being the only
-//! user of the dashpot velocities) and for Hertz–Mindlin with the clamped normal force.
+//! user of the dashpot velocities), for Hertz–Mindlin with the clamped normal force, and for
+//! both laws without friction.
 //!
 //! Whether the pass prefetches partners is chosen by timing it (`graindem::tune`), so it may
 //! differ from one run to the next; a prefetch only hints the cache, so a run pinned to either
@@ -28,7 +29,8 @@ use graindem::{Mat3, Simulation, StepParams, Vec3};
 
 const STEPS: u64 = 300;
 
-fn scene(normal: NormalModel, integrator: Integrator) -> Simulation {
+/// The scene under `normal`, with its own tangential law or, `frictional` false, none.
+fn scene(normal: NormalModel, frictional: bool, integrator: Integrator) -> Simulation {
     let (mut init, boundary) = lattice_scene(77, 10, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.03, 0.03);
     for (k, m) in init.material.iter_mut().enumerate() {
         *m = (k % 3 == 0) as u32;
@@ -40,6 +42,11 @@ fn scene(normal: NormalModel, integrator: Integrator) -> Simulation {
             Attraction::Allowed,
         ),
         NormalModel::Hertz => (HERTZ_MINDLIN, TangentialModel::Mindlin, Attraction::Clamped),
+    };
+    let tangential = if frictional {
+        tangential
+    } else {
+        TangentialModel::Frictionless
     };
     // A softer, less frictional second material, and the pair of one of each between them.
     let scaled = |k: f64, mu_s: f64, mu_d: f64| PairParams {
@@ -72,18 +79,30 @@ fn scene(normal: NormalModel, integrator: Integrator) -> Simulation {
     sim
 }
 
+/// (law, friction, integrator) of every case.
+const CASES: [(NormalModel, bool, Integrator); 5] = [
+    (NormalModel::Linear, true, Integrator::VelocityVerlet),
+    (
+        NormalModel::Linear,
+        true,
+        Integrator::VelocityVerletPredicted,
+    ),
+    (NormalModel::Hertz, true, Integrator::VelocityVerlet),
+    (NormalModel::Linear, false, Integrator::VelocityVerlet),
+    (
+        NormalModel::Hertz,
+        false,
+        Integrator::VelocityVerletPredicted,
+    ),
+];
+
 #[test]
 fn a_run_and_its_steps_one_by_one_give_identical_bits() {
-    let cases = [
-        (NormalModel::Linear, Integrator::VelocityVerlet),
-        (NormalModel::Linear, Integrator::VelocityVerletPredicted),
-        (NormalModel::Hertz, Integrator::VelocityVerlet),
-    ];
-    for (normal, integrator) in cases {
-        let what = format!("{normal:?}, {integrator:?}");
-        let mut at_once = scene(normal, integrator);
+    for (normal, frictional, integrator) in CASES {
+        let what = format!("{normal:?}, friction {frictional}, {integrator:?}");
+        let mut at_once = scene(normal, frictional, integrator);
         at_once.run(STEPS).expect("run");
-        let mut one_by_one = scene(normal, integrator);
+        let mut one_by_one = scene(normal, frictional, integrator);
         for _ in 0..STEPS {
             one_by_one.run(1).expect("step");
         }
@@ -103,14 +122,10 @@ fn a_run_and_its_steps_one_by_one_give_identical_bits() {
 
 #[test]
 fn prefetching_partners_or_not_gives_identical_bits() {
-    let cases = [
-        (NormalModel::Linear, Integrator::VelocityVerletPredicted),
-        (NormalModel::Hertz, Integrator::VelocityVerlet),
-    ];
-    for (normal, integrator) in cases {
-        let what = format!("{normal:?}, {integrator:?}");
+    for (normal, frictional, integrator) in CASES {
+        let what = format!("{normal:?}, friction {frictional}, {integrator:?}");
         let states = Prefetch::ALL.map(|p| {
-            let mut sim = scene(normal, integrator);
+            let mut sim = scene(normal, frictional, integrator);
             sim.pin_prefetch(p);
             sim.run(STEPS).expect("run");
             assert_eq!(sim.prefetch(), p, "{what}: the pin did not hold");
@@ -127,15 +142,11 @@ fn every_vector_unit_gives_identical_bits() {
         .into_iter()
         .filter(|&u| u <= VectorUnit::detect())
         .collect();
-    let cases = [
-        (NormalModel::Linear, Integrator::VelocityVerletPredicted),
-        (NormalModel::Hertz, Integrator::VelocityVerlet),
-    ];
-    for (normal, integrator) in cases {
+    for (normal, frictional, integrator) in CASES {
         let states: Vec<_> = units
             .iter()
             .map(|&u| {
-                let mut sim = scene(normal, integrator);
+                let mut sim = scene(normal, frictional, integrator);
                 sim.pin_vector_unit(u);
                 assert_eq!(sim.vector_unit(), u, "the pin did not hold");
                 sim.run(STEPS).expect("run");
@@ -145,7 +156,9 @@ fn every_vector_unit_gives_identical_bits() {
         let (first, reference) = &states[0];
         assert!(reference.contacts.len() > 500, "too few contacts");
         for (u, state) in &states[1..] {
-            let what = format!("{normal:?}, {integrator:?}: {u:?} against {first:?}");
+            let what = format!(
+                "{normal:?}, friction {frictional}, {integrator:?}: {u:?} against {first:?}"
+            );
             assert_same_bits(reference, state, &what);
         }
     }

@@ -9,9 +9,9 @@
 //! Each pair sees the same IEEE operations and every sum runs in the same order, so the bits
 //! are the same (`tests/lane_kernel_parity.rs`).
 //!
-//! Without friction a pair costs too little for the gathers to pay, and with the two-lane
-//! vectors of baseline x86-64 they never do; the pass then keeps to one by one (measurements in
-//! `docs/decisions.md`).
+//! With the two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves,
+//! and the pass keeps to one by one. With AVX2 or AVX-512 the lanes serve frictionless pairs as
+//! well (measurements in `docs/decisions.md`).
 
 use super::{
     at, branch, kinematics, prefetch_partners, relative_overlap, settle_apart, Block, ForceInputs,
@@ -229,9 +229,7 @@ impl Sums {
 }
 
 /// Whether the pass evaluates pairs side by side on `unit`. It needs AVX2 at least: with the
-/// two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves, and the
-/// pass evaluates pairs one by one instead. The pass also keeps to one by one without friction,
-/// where a pair costs a root and two divisions and the gathers again cost more than they save.
+/// two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves.
 pub(super) fn pays_on(unit: VectorUnit) -> bool {
     unit.at_most() >= VectorUnit::Avx2
 }

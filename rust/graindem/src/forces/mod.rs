@@ -14,10 +14,10 @@
 //! touches springs or torques. On request the first sweep records every touching pair (for
 //! measurements and checkpoints).
 //!
-//! With friction and a processor with AVX2 or AVX-512 (`crate::cpu::VectorUnit`), the first
-//! sweep evaluates a block's touching pairs several at a time (`lanes.rs`); otherwise, and
-//! whenever it records, one by one (`own_pairs`). Both call `contact::pair`, and add in the
-//! same order: the same bits.
+//! On a processor with AVX2 or AVX-512 (`crate::cpu::VectorUnit`) the first sweep evaluates a
+//! block's touching pairs several at a time (`lanes.rs`); otherwise, and whenever it records,
+//! one by one (`own_pairs`). Both call `contact::pair`, and add in the same order: the same
+//! bits.
 
 mod lanes;
 
@@ -460,7 +460,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         if T::ACTIVE {
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
-        if T::ACTIVE && !record && lanes::pays_on(vector) {
+        if !record && lanes::pays_on(vector) {
             let job = lanes::BlockJob {
                 inp,
                 list,
