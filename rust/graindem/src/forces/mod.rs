@@ -15,8 +15,9 @@
 //! measurements and checkpoints).
 //!
 //! On a processor with AVX2 or AVX-512 (`crate::cpu::VectorUnit`) the first sweep evaluates a
-//! block's touching pairs several at a time (`lanes.rs`); otherwise, and whenever it records,
-//! one by one (`own_pairs`). Both call `contact::pair`, and add in the same order: the same
+//! block's touching pairs several at a time (`lanes.rs`); otherwise, whenever it records, and in
+//! a block with fewer list entries than lanes (a scene of a few spheres, where setting up the
+//! lanes cost more than the pairs), one by one (`own_pairs`). Both call `contact::pair`, and add in the same order: the same
 //! bits.
 
 mod lanes;
@@ -453,14 +454,15 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         tail.start();
         let (lo, hi) = bounds(c);
-        let mut rec = BlockRecords::new(record, (list.offsets()[hi] - list.offsets()[lo]) as usize);
+        let pairs = (list.offsets()[hi] - list.offsets()[lo]) as usize;
+        let mut rec = BlockRecords::new(record, pairs);
         let mut summary = CLEAN;
         let mut at = 0;
         f.iter_mut().for_each(|x| *x = Vec3::zeros());
         if T::ACTIVE {
             t.iter_mut().for_each(|x| *x = Vec3::zeros());
         }
-        if !record && lanes::pays_on(vector) {
+        if !record && lanes::pays_on(vector) && pairs >= lanes::LANES {
             let job = lanes::BlockJob {
                 inp,
                 list,
