@@ -54,10 +54,14 @@ impl Tail {
     }
 
     /// Yields until every task has finished, for at most [`WAIT`] (out of line: it runs once
-    /// per worker and region).
+    /// per worker and region). The worker that finished the last task, the only one with one
+    /// thread, returns without reading the clock.
     #[cold]
     #[inline(never)]
     fn wait(&self) {
+        if self.finished.load(Relaxed) >= self.tasks {
+            return;
+        }
         let t0 = Instant::now();
         while self.finished.load(Relaxed) < self.tasks && t0.elapsed() < WAIT {
             std::thread::yield_now();

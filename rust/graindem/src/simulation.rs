@@ -634,7 +634,8 @@ impl Simulation {
                     prefetch,
                     vector: self.vector,
                 };
-                let start = Instant::now();
+                // Only a round of trials uses the time.
+                let start = self.prefetch.trying().then(Instant::now);
                 summary = match (model.normal, predicted) {
                     (NormalModel::Linear, false) => {
                         dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
@@ -650,7 +651,8 @@ impl Simulation {
                     }
                 };
                 if !record {
-                    self.prefetch.report(start.elapsed().as_secs_f64());
+                    let seconds = start.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                    self.prefetch.report(seconds);
                 }
                 true
             }

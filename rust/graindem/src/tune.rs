@@ -20,8 +20,11 @@ pub const PERIOD: u32 = 2000;
 /// Picks one of `K` interchangeable options from the wall times of the passes it ran.
 ///
 /// Protocol: before each pass the caller asks [`Autotuner::next`] which option to run, times
-/// the pass and hands the time to [`Autotuner::report`]. Passes that are not representative
-/// (those that record every contact, say) run [`Autotuner::current`] and are not reported.
+/// the pass and hands the time to [`Autotuner::report`]. Outside a round of trials
+/// ([`Autotuner::trying`] false) the time is not used, only counted, so the caller need not
+/// read the clock (a scene of a few spheres spent 8 % of its step there). Passes that are not
+/// representative (those that record every contact, say) run [`Autotuner::current`] and are
+/// not reported.
 #[derive(Clone, Debug)]
 pub struct Autotuner<T: Copy, const K: usize> {
     options: [T; K],
