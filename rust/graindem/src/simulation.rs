@@ -17,7 +17,6 @@
 //! schedule after a restart is the one the uninterrupted run had).
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -619,41 +618,39 @@ impl Simulation {
                         0.0
                     },
                 };
+                let vector = self.vector;
+                let contacts = &mut self.contacts;
+                let mut pass = |prefetch| {
+                    let out = Outputs {
+                        springs: &mut w.springs,
+                        force: &mut w.force,
+                        torque: &mut w.torque,
+                        mirrors: &mut w.mirrors,
+                        records: record.then_some(contacts),
+                        prefetch,
+                        vector,
+                    };
+                    match (model.normal, predicted) {
+                        (NormalModel::Linear, false) => {
+                            dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
+                        }
+                        (NormalModel::Linear, true) => {
+                            dispatch_t::<LinearSpringDashpot, true>(model, &inp, list, out)
+                        }
+                        (NormalModel::Hertz, false) => {
+                            dispatch_t::<HertzKuwabaraKono, false>(model, &inp, list, out)
+                        }
+                        (NormalModel::Hertz, true) => {
+                            dispatch_t::<HertzKuwabaraKono, true>(model, &inp, list, out)
+                        }
+                    }
+                };
                 // A recording pass is slower for reasons of its own: it is not timed.
-                let prefetch = if record {
-                    self.prefetch.current()
+                summary = if record {
+                    pass(self.prefetch.current())
                 } else {
-                    self.prefetch.next()
+                    self.prefetch.timed(pass)
                 };
-                let out = Outputs {
-                    springs: &mut w.springs,
-                    force: &mut w.force,
-                    torque: &mut w.torque,
-                    mirrors: &mut w.mirrors,
-                    records: record.then_some(&mut self.contacts),
-                    prefetch,
-                    vector: self.vector,
-                };
-                // Only a round of trials uses the time.
-                let start = self.prefetch.trying().then(Instant::now);
-                summary = match (model.normal, predicted) {
-                    (NormalModel::Linear, false) => {
-                        dispatch_t::<LinearSpringDashpot, false>(model, &inp, list, out)
-                    }
-                    (NormalModel::Linear, true) => {
-                        dispatch_t::<LinearSpringDashpot, true>(model, &inp, list, out)
-                    }
-                    (NormalModel::Hertz, false) => {
-                        dispatch_t::<HertzKuwabaraKono, false>(model, &inp, list, out)
-                    }
-                    (NormalModel::Hertz, true) => {
-                        dispatch_t::<HertzKuwabaraKono, true>(model, &inp, list, out)
-                    }
-                };
-                if !record {
-                    let seconds = start.map_or(0.0, |t| t.elapsed().as_secs_f64());
-                    self.prefetch.report(seconds);
-                }
                 true
             }
             _ => {

@@ -10,6 +10,8 @@
 //! which follows a host whose load changes. The median makes one pass delayed by the host (a
 //! descheduled thread, a cold cache after a rebuild) unable to decide the choice.
 
+use std::time::Instant;
+
 /// Timed passes per option in one round of trials.
 pub const SAMPLES: usize = 5;
 
@@ -19,12 +21,10 @@ pub const PERIOD: u32 = 2000;
 
 /// Picks one of `K` interchangeable options from the wall times of the passes it ran.
 ///
-/// Protocol: before each pass the caller asks [`Autotuner::next`] which option to run, times
-/// the pass and hands the time to [`Autotuner::report`]. Outside a round of trials
-/// ([`Autotuner::trying`] false) the time is not used, only counted, so the caller need not
-/// read the clock (a scene of a few spheres spent 8 % of its step there). Passes that are not
-/// representative (those that record every contact, say) run [`Autotuner::current`] and are
-/// not reported.
+/// The caller runs each pass through [`Autotuner::timed`], which hands it the option to run and
+/// reads the clock around it during a round of trials only (a scene of a few spheres spent 8 %
+/// of its step reading the clock at every pass). Passes that are not representative (those
+/// that record every contact, say) run [`Autotuner::current`] outside it.
 #[derive(Clone, Debug)]
 pub struct Autotuner<T: Copy, const K: usize> {
     options: [T; K],
@@ -71,8 +71,22 @@ impl<T: Copy, const K: usize> Autotuner<T, K> {
         }
     }
 
-    /// Takes the wall time of a pass that ran [`Self::next`]; ends the round once every option
-    /// has `SAMPLES` times, choosing the one with the smallest median.
+    /// Runs `pass` with [`Self::next`] and reports it; only a pass of a round of trials is
+    /// timed.
+    pub fn timed<R>(&mut self, pass: impl FnOnce(T) -> R) -> R {
+        if !self.trying() {
+            self.since += 1;
+            return pass(self.current());
+        }
+        let start = Instant::now();
+        let out = pass(self.next());
+        self.report(start.elapsed().as_secs_f64());
+        out
+    }
+
+    /// Takes the wall time of a pass that ran [`Self::next`] (outside a round it only counts
+    /// the pass); ends the round once every option has `SAMPLES` times, choosing the one with
+    /// the smallest median.
     pub fn report(&mut self, seconds: f64) {
         if !self.trying() {
             self.since += 1;
@@ -163,6 +177,18 @@ mod tests {
         // ...then a new round finds it.
         drive(&mut t, 2 * SAMPLES, |o, _| if o == 'b' { 1.0 } else { 2.0 });
         assert_eq!(t.current(), 'b');
+    }
+
+    #[test]
+    fn timed_passes_run_the_options_of_a_round_then_the_chosen_one() {
+        let mut t = Autotuner::new(['a', 'b']);
+        let round: Vec<char> = (0..2 * SAMPLES).map(|_| t.timed(|o| o)).collect();
+        let expected: Vec<char> = (0..2 * SAMPLES).map(|k| ['a', 'b'][k % 2]).collect();
+        assert_eq!(round, expected);
+        assert!(!t.trying());
+        let chosen = t.current();
+        assert!((0..PERIOD).all(|_| t.timed(|o| o) == chosen));
+        assert!(t.trying(), "a period of timed passes starts the next round");
     }
 
     #[test]

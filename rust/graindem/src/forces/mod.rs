@@ -17,8 +17,8 @@
 //! On a processor with AVX2 or AVX-512 (`crate::cpu::VectorUnit`) the first sweep evaluates a
 //! block's touching pairs several at a time (`lanes.rs`); otherwise, whenever it records, and in
 //! a block with fewer list entries than lanes (a scene of a few spheres, where setting up the
-//! lanes cost more than the pairs), one by one (`own_pairs`). Both call `contact::pair`, and add in the same order: the same
-//! bits.
+//! lanes cost more than the pairs), one by one (`own_pairs`). Both call `contact::pair`, and add
+//! in the same order: the same bits.
 
 mod lanes;
 
