@@ -48,13 +48,23 @@ fn check_len(field: &str, len: usize, n: usize) -> Result<()> {
     }
 }
 
-fn check_vectors(field: &str, v: &[Vec3]) -> Result<()> {
+/// Checks that every component of `v` is finite, naming the first that is not. (The name is
+/// formatted only then: formatting one per component cost a scene of 10⁶ particles seconds.)
+pub(crate) fn check_finite_vectors(field: &str, v: &[Vec3]) -> Result<()> {
     for (i, x) in v.iter().enumerate() {
-        for (a, c) in x.iter().enumerate() {
-            finite(&format!("{field}[{i}][{a}]"), *c)?;
+        if let Some(a) = x.iter().position(|c| !c.is_finite()) {
+            return finite(&format!("{field}[{i}][{a}]"), x[a]);
         }
     }
     Ok(())
+}
+
+/// Checks that `v[i]` is finite and positive, naming it when it is not.
+fn check_positive(field: &str, i: usize, v: &[f64]) -> Result<()> {
+    if v[i].is_finite() && v[i] > 0.0 {
+        return Ok(());
+    }
+    positive(&format!("{field}[{i}]"), v[i])
 }
 
 impl Particles {
@@ -71,8 +81,8 @@ impl Particles {
         check_len("material", init.material.len(), n)?;
         check_len("fixed", init.fixed.len(), n)?;
         for i in 0..n {
-            positive(&format!("radius[{i}]"), init.radius[i])?;
-            positive(&format!("mass[{i}]"), init.mass[i])?;
+            check_positive("radius", i, &init.radius)?;
+            check_positive("mass", i, &init.mass)?;
             if init.material[i] as usize >= n_materials {
                 return Err(invalid(
                     format!("material[{i}]"),
@@ -83,9 +93,9 @@ impl Particles {
                 ));
             }
         }
-        check_vectors("position", &init.position)?;
-        check_vectors("velocity", &init.velocity)?;
-        check_vectors("angular_velocity", &init.angular_velocity)?;
+        check_finite_vectors("position", &init.position)?;
+        check_finite_vectors("velocity", &init.velocity)?;
+        check_finite_vectors("angular_velocity", &init.angular_velocity)?;
         let inertia: Vec<f64> = (0..n)
             .map(|i| 0.4 * init.mass[i] * init.radius[i] * init.radius[i])
             .collect();

@@ -37,7 +37,7 @@ use crate::math::{Mat3, Vec3};
 use crate::neighbor::{
     carry_over, check_box_width, image_of, image_offsets, spatial_order, NeighborList, ZERO_IMAGE,
 };
-use crate::particles::{Particles, ParticlesInit};
+use crate::particles::{check_finite_vectors, Particles, ParticlesInit};
 use crate::periodic_box::{Boundary, PeriodicBox};
 use crate::tune::Autotuner;
 use crate::workers::Workers;
@@ -428,12 +428,7 @@ impl Simulation {
                 format!("has length {}, expected {}", v.len(), self.particles.len()),
             ));
         }
-        for (i, x) in v.iter().enumerate() {
-            for a in 0..3 {
-                finite(&format!("{field}[{i}][{a}]"), x[a])?;
-            }
-        }
-        Ok(())
+        check_finite_vectors(field, v)
     }
 
     /// Takes over the dynamic state of `particles` (positions, velocities, forces, torques)
