@@ -376,19 +376,22 @@ impl NeighborList {
         let n = position.len();
         let skin = self.skin;
         let periodic = boundary.periodic();
+        let images = image_offsets(periodic);
         // The test of the pair {k, j}, always in the orientation of its first particle; both
-        // partners find it (or not) alike.
-        let test = |k: usize, j: usize| -> Option<(u32, u32)> {
+        // partners find it (or not) alike. `across` says whether j may lie in another image
+        // than k's own; when it does not, the minimum image is k's own for every pair in range
+        // (see `Cell`), and the fractional coordinates are not needed.
+        let test = |k: usize, j: usize, across: bool| -> Option<(u32, u32)> {
             let (a, b) = if ids[k] < ids[j] { (k, j) } else { (j, k) };
             let (image, d) = match periodic {
-                Some(bx) => {
-                    let image = bx.minimum_image_shift(&position[a], &position[b]);
-                    (image, position[a] - position[b] + bx.image_offset(image))
+                Some(bx) if across => {
+                    let image = image_index(bx.minimum_image_shift(&position[a], &position[b]));
+                    (image, position[a] - position[b] + images[image as usize])
                 }
-                None => ([0; 3], position[a] - position[b]),
+                _ => (ZERO_IMAGE, position[a] - position[b]),
             };
             let cut = radius[a] + radius[b] + skin;
-            (d.norm_squared() < cut * cut).then(|| (j as u32, image_index(image)))
+            (d.norm_squared() < cut * cut).then_some((j as u32, image))
         };
         // Every particle's partners of both kinds, sorted by id: (partner, image).
         let chunk = 512usize;
@@ -404,7 +407,7 @@ impl NeighborList {
                     let before = out.len();
                     match &order.search {
                         Search::AllPairs => {
-                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| test(k, j)))
+                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| test(k, j, true)))
                         }
                         Search::Cells {
                             dims,
@@ -413,8 +416,12 @@ impl NeighborList {
                             end,
                             cell_of,
                         } => for_each_cell_near(dims, *periodic, cell_of[k], |c| {
-                            let (s, e) = (start[c] as usize, end[c] as usize);
-                            out.extend((s..e).filter(|&j| j != k).filter_map(|j| test(k, j)));
+                            let (s, e) = (start[c.index] as usize, end[c.index] as usize);
+                            out.extend(
+                                (s..e)
+                                    .filter(|&j| j != k)
+                                    .filter_map(|j| test(k, j, c.across)),
+                            );
                         }),
                     }
                     out[before..].sort_unstable_by_key(|e| ids[e.0 as usize]);
@@ -425,7 +432,7 @@ impl NeighborList {
             .collect();
         let mut all_offsets = Vec::with_capacity(n + 1);
         all_offsets.push(0usize);
-        let mut all = Vec::new();
+        let mut all = Vec::with_capacity(parts.iter().map(|p| p.1.len()).sum());
         for (counts, out) in parts {
             for c in counts {
                 let last = *all_offsets.last().expect("starts with 0");
@@ -467,32 +474,40 @@ impl NeighborList {
             self.offsets.push(o + (row - lower[k]) as u32);
         }
         let mirror_offsets = &self.mirror_offsets;
-        let rows: Vec<Vec<Entry>> = (0..n)
+        // The entries of a particle's partners of larger id, with their slots; one vector per
+        // chunk of particles.
+        let entry = |k: usize, (j, image): (u32, u32)| {
+            let j_ = j as usize;
+            let slot = if block(j_) == block(k) {
+                INTRA
+            } else {
+                let jr = lower_row(j_);
+                let at = jr
+                    .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
+                    .expect("the test is symmetric, so the partner lists k");
+                let before = jr[..at]
+                    .iter()
+                    .filter(|e| block(e.0 as usize) != block(j_))
+                    .count();
+                mirror_offsets[j_] + before as u32
+            };
+            Entry { j, image, slot }
+        };
+        let offsets = &self.offsets;
+        let rows: Vec<Vec<Entry>> = (0..n.div_ceil(chunk))
             .into_par_iter()
-            .map(|k| {
-                let row = &all[all_offsets[k] + lower[k]..all_offsets[k + 1]];
-                row.iter()
-                    .map(|&(j, image)| {
-                        let j_ = j as usize;
-                        let slot = if block(j_) == block(k) {
-                            INTRA
-                        } else {
-                            let jr = lower_row(j_);
-                            let at = jr
-                                .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
-                                .expect("the test is symmetric, so the partner lists k");
-                            let before = jr[..at]
-                                .iter()
-                                .filter(|e| block(e.0 as usize) != block(j_))
-                                .count();
-                            mirror_offsets[j_] + before as u32
-                        };
-                        Entry { j, image, slot }
-                    })
-                    .collect()
+            .map(|c| {
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
+                let mut out = Vec::with_capacity((offsets[hi] - offsets[lo]) as usize);
+                for k in lo..hi {
+                    let row = &all[all_offsets[k] + lower[k]..all_offsets[k + 1]];
+                    out.extend(row.iter().map(|&e| entry(k, e)));
+                }
+                out
             })
             .collect();
         self.entries.clear();
+        self.entries.reserve(rows.iter().map(Vec::len).sum());
         for r in rows {
             self.entries.extend_from_slice(&r);
         }
@@ -543,9 +558,24 @@ impl NeighborList {
     }
 }
 
-/// Calls `f` with the linear index of each of the 27 cells around `cell` (those inside the grid
-/// when it is not periodic).
-fn for_each_cell_near(dims: &[usize; 3], periodic: bool, cell: u32, mut f: impl FnMut(usize)) {
+/// A cell around another one, as [`for_each_cell_near`] visits it.
+struct Cell {
+    /// Linear index in the grid (x fastest).
+    index: usize,
+    /// Whether the step to it crossed a face of a periodic box.
+    ///
+    /// When it did not, a pair of particles in the two cells whose distance in their own image
+    /// is in range has its minimum image there: the cells are no narrower than the range r and
+    /// there are at least three a side, so in fractional coordinates the particles lie less
+    /// than 2/3 apart along each axis, while another image in range would need them more than
+    /// 1 − 1/3 apart along one. A pair that is out of range in its own image is out of range
+    /// in every image for the same reason.
+    across: bool,
+}
+
+/// Calls `f` with each of the 27 cells around `cell` (those inside the grid when it is not
+/// periodic).
+fn for_each_cell_near(dims: &[usize; 3], periodic: bool, cell: u32, mut f: impl FnMut(Cell)) {
     let c = cell as usize;
     let cx = (c % dims[0]) as isize;
     let cy = ((c / dims[0]) % dims[1]) as isize;
@@ -555,16 +585,22 @@ fn for_each_cell_near(dims: &[usize; 3], periodic: bool, cell: u32, mut f: impl 
             for dx in -1..=1isize {
                 let mut q = [cx + dx, cy + dy, cz + dz];
                 let mut inside = true;
+                let mut across = false;
                 for a in 0..3 {
                     let d = dims[a] as isize;
+                    let out = q[a] < 0 || q[a] >= d;
                     if periodic {
+                        across |= out;
                         q[a] = q[a].rem_euclid(d);
-                    } else if q[a] < 0 || q[a] >= d {
+                    } else if out {
                         inside = false;
                     }
                 }
                 if inside {
-                    f((q[2] as usize * dims[1] + q[1] as usize) * dims[0] + q[0] as usize);
+                    f(Cell {
+                        index: (q[2] as usize * dims[1] + q[1] as usize) * dims[0] + q[0] as usize,
+                        across,
+                    });
                 }
             }
         }
@@ -671,33 +707,56 @@ mod tests {
         (list, ids, p)
     }
 
+    /// The scene of [`scene`] in a sheared copy of its box (positions at the same fractional
+    /// coordinates).
+    fn sheared(n: usize, seed: u64) -> (Vec<Vec3>, Vec<f64>, PeriodicBox) {
+        let (pos, rad, b) = scene(n, seed);
+        let mut h = *b.h();
+        h[(0, 1)] = 3.0;
+        h[(1, 2)] = -2.0;
+        h[(0, 2)] = 1.5;
+        let s = PeriodicBox::new(h).unwrap();
+        let pos = pos.iter().map(|x| s.cartesian(&b.fractional(x))).collect();
+        (pos, rad, s)
+    }
+
     #[test]
     fn cell_lists_find_the_pairs_of_the_all_pairs_search() {
         let n = 600;
-        let (pos, rad, b) = scene(n, 7);
-        let boundary = Boundary::Periodic(b.clone());
-        let (list, ids, _) = build(&pos, &rad, &boundary, 0.2);
-        let mut found = Vec::new();
-        for k in 0..n {
-            for e in list.of(k) {
-                let (i, j) = (ids[k], ids[e.j as usize]);
-                assert!(i < j);
-                found.push((i, j, image_of(e.image())));
-            }
-        }
-        found.sort_unstable();
-        let mut brute = Vec::new();
-        for i in 0..n {
-            for j in (i + 1)..n {
-                let image = b.minimum_image_shift(&pos[i], &pos[j]);
-                let d = pos[i] - pos[j] + b.image_offset(image);
-                if d.norm() < rad[i] + rad[j] + 0.2 {
-                    brute.push((i as u32, j as u32, image));
+        for (pos, rad, b) in [scene(n, 7), sheared(n, 7)] {
+            let boundary = Boundary::Periodic(b.clone());
+            let ids: Vec<u32> = (0..n as u32).collect();
+            let order = spatial_order(&pos, &rad, &ids, &boundary, 0.2);
+            assert!(
+                matches!(order.unwrap().search, Search::Cells { .. }),
+                "the scene must be searched by cells"
+            );
+            let (list, ids, _) = build(&pos, &rad, &boundary, 0.2);
+            let mut found = Vec::new();
+            for k in 0..n {
+                for e in list.of(k) {
+                    let (i, j) = (ids[k], ids[e.j as usize]);
+                    assert!(i < j);
+                    found.push((i, j, image_of(e.image())));
                 }
             }
+            found.sort_unstable();
+            let mut brute = Vec::new();
+            for i in 0..n {
+                for j in (i + 1)..n {
+                    let image = b.minimum_image_shift(&pos[i], &pos[j]);
+                    let d = pos[i] - pos[j] + b.image_offset(image);
+                    if d.norm() < rad[i] + rad[j] + 0.2 {
+                        brute.push((i as u32, j as u32, image));
+                    }
+                }
+            }
+            assert!(
+                brute.iter().any(|p| p.2 != [0; 3]),
+                "pairs across the faces"
+            );
+            assert_eq!(found, brute);
         }
-        assert!(!brute.is_empty());
-        assert_eq!(found, brute);
     }
 
     #[test]

@@ -133,15 +133,12 @@ impl PeriodicBox {
         self.cartesian(&s)
     }
 
-    /// The integer image `n` that makes x_i − x_j + h n the minimum image.
+    /// The integer image `n` that makes x_i − x_j + h n the minimum image: n = −round(s_i − s_j)
+    /// in fractional coordinates, rounding half away from zero.
     #[inline]
     pub fn minimum_image_shift(&self, xi: &Vec3, xj: &Vec3) -> [i32; 3] {
         let ds = self.h_inv * (xi - xj);
-        [
-            -ds[0].round() as i32,
-            -ds[1].round() as i32,
-            -ds[2].round() as i32,
-        ]
+        [-nearest(ds[0]), -nearest(ds[1]), -nearest(ds[2])]
     }
 
     /// Cartesian offset h n of an integer image.
@@ -181,9 +178,40 @@ impl Boundary {
     }
 }
 
+/// `x.round()` as an integer. Wrapped positions differ by less than one box in fractional
+/// coordinates, where the nearest integer is −1, 0 or 1: two comparisons give it, rather than
+/// the library call `f64::round` is on baseline x86-64 (a neighbour build tests some fifty
+/// candidates per particle, and the call took a quarter of the test's instructions).
+#[inline(always)]
+fn nearest(x: f64) -> i32 {
+    if x.abs() < 1.5 {
+        i32::from(x >= 0.5) - i32::from(x <= -0.5)
+    } else {
+        x.round() as i32
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nearest_rounds_half_away_from_zero() {
+        let mut cases = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 1e9, -1e9];
+        for x in [0.5f64, 1.5] {
+            cases.extend([x.next_down(), x.next_up(), -x.next_down(), -x.next_up()]);
+        }
+        let mut seed = 1u64;
+        for _ in 0..10_000 {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            cases.push(((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 7.0);
+        }
+        for x in cases {
+            assert_eq!(nearest(x), x.round() as i32, "x = {x:e}");
+        }
+    }
 
     #[test]
     fn minimum_image_in_a_sheared_box() {
