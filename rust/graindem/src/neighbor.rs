@@ -377,12 +377,10 @@ impl NeighborList {
         let skin = self.skin;
         let periodic = boundary.periodic();
         let images = image_offsets(periodic);
-        // The test of the pair {k, j}, always in the orientation of its first particle; both
-        // partners find it (or not) alike. `across` says whether j may lie in another image
-        // than k's own; when it does not, the minimum image is k's own for every pair in range
-        // (see `Cell`), and the fractional coordinates are not needed.
-        let test = |k: usize, j: usize, across: bool| -> Option<(u32, u32)> {
-            let (a, b) = if ids[k] < ids[j] { (k, j) } else { (j, k) };
+        // The test of the pair {a, b}, a of the smaller id. `across` says whether b may lie in
+        // another image than a's own; when it does not, the minimum image is a's own for every
+        // pair in range (see `Cell`), and the fractional coordinates are not needed.
+        let test = |a: usize, b: usize, across: bool| -> Option<Entry> {
             let (image, d) = match periodic {
                 Some(bx) if across => {
                     let image = image_index(bx.minimum_image_shift(&position[a], &position[b]));
@@ -391,23 +389,26 @@ impl NeighborList {
                 _ => (ZERO_IMAGE, position[a] - position[b]),
             };
             let cut = radius[a] + radius[b] + skin;
-            (d.norm_squared() < cut * cut).then_some((j as u32, image))
+            (d.norm_squared() < cut * cut).then_some(Entry {
+                j: b as u32,
+                image,
+                slot: INTRA,
+            })
         };
-        // Every particle's partners of both kinds, sorted by id: (partner, image).
+        // Every particle's partners of larger id, sorted by id, each pair tested once.
         let chunk = 512usize;
-        // Per chunk of particles: the row lengths and the rows' (partner, image) entries.
-        type Rows = (Vec<u32>, Vec<(u32, u32)>);
-        let parts: Vec<Rows> = (0..n.div_ceil(chunk))
+        let parts: Vec<(Vec<u32>, Vec<Entry>)> = (0..n.div_ceil(chunk))
             .into_par_iter()
             .map(|c| {
                 let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
                 let mut counts = Vec::with_capacity(hi - lo);
-                let mut out = Vec::with_capacity(16 * (hi - lo));
+                let mut out = Vec::with_capacity(8 * (hi - lo));
                 for k in lo..hi {
                     let before = out.len();
+                    let later = |j: &usize| ids[*j] > ids[k];
                     match &order.search {
                         Search::AllPairs => {
-                            out.extend((0..n).filter(|&j| j != k).filter_map(|j| test(k, j, true)))
+                            out.extend((0..n).filter(later).filter_map(|j| test(k, j, true)))
                         }
                         Search::Cells {
                             dims,
@@ -417,105 +418,70 @@ impl NeighborList {
                             cell_of,
                         } => for_each_cell_near(dims, *periodic, cell_of[k], |c| {
                             let (s, e) = (start[c.index] as usize, end[c.index] as usize);
-                            out.extend(
-                                (s..e)
-                                    .filter(|&j| j != k)
-                                    .filter_map(|j| test(k, j, c.across)),
-                            );
+                            out.extend((s..e).filter(later).filter_map(|j| test(k, j, c.across)));
                         }),
                     }
-                    out[before..].sort_unstable_by_key(|e| ids[e.0 as usize]);
+                    out[before..].sort_unstable_by_key(|e| ids[e.j as usize]);
                     counts.push((out.len() - before) as u32);
                 }
                 (counts, out)
             })
             .collect();
-        let mut all_offsets = Vec::with_capacity(n + 1);
-        all_offsets.push(0usize);
-        let mut all = Vec::with_capacity(parts.iter().map(|p| p.1.len()).sum());
-        for (counts, out) in parts {
-            for c in counts {
-                let last = *all_offsets.last().expect("starts with 0");
-                all_offsets.push(last + c as usize);
-            }
-            all.extend_from_slice(&out);
-        }
-        // Split each row: partners with smaller ids come first; those in another block are the
-        // mirror slots.
-        let block = |k: usize| k / BLOCK;
-        let lower: Vec<usize> = (0..n)
-            .into_par_iter()
-            .map(|k| {
-                let row = &all[all_offsets[k]..all_offsets[k + 1]];
-                row.partition_point(|e| ids[e.0 as usize] < ids[k])
-            })
-            .collect();
-        let lower_row = |k: usize| &all[all_offsets[k]..all_offsets[k] + lower[k]];
-        let cross: Vec<usize> = (0..n)
-            .into_par_iter()
-            .map(|k| {
-                lower_row(k)
-                    .iter()
-                    .filter(|e| block(e.0 as usize) != block(k))
-                    .count()
-            })
-            .collect();
-        self.mirror_offsets.clear();
-        self.mirror_offsets.reserve(n + 1);
-        self.mirror_offsets.push(0);
         self.offsets.clear();
         self.offsets.reserve(n + 1);
         self.offsets.push(0);
-        for k in 0..n {
-            let row = all_offsets[k + 1] - all_offsets[k];
-            let m = *self.mirror_offsets.last().expect("starts with 0");
-            self.mirror_offsets.push(m + cross[k] as u32);
-            let o = *self.offsets.last().expect("starts with 0");
-            self.offsets.push(o + (row - lower[k]) as u32);
-        }
-        let mirror_offsets = &self.mirror_offsets;
-        // The entries of a particle's partners of larger id, with their slots; one vector per
-        // chunk of particles.
-        let entry = |k: usize, (j, image): (u32, u32)| {
-            let j_ = j as usize;
-            let slot = if block(j_) == block(k) {
-                INTRA
-            } else {
-                let jr = lower_row(j_);
-                let at = jr
-                    .binary_search_by_key(&ids[k], |e| ids[e.0 as usize])
-                    .expect("the test is symmetric, so the partner lists k");
-                let before = jr[..at]
-                    .iter()
-                    .filter(|e| block(e.0 as usize) != block(j_))
-                    .count();
-                mirror_offsets[j_] + before as u32
-            };
-            Entry { j, image, slot }
-        };
-        let offsets = &self.offsets;
-        let rows: Vec<Vec<Entry>> = (0..n.div_ceil(chunk))
-            .into_par_iter()
-            .map(|c| {
-                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
-                let mut out = Vec::with_capacity((offsets[hi] - offsets[lo]) as usize);
-                for k in lo..hi {
-                    let row = &all[all_offsets[k] + lower[k]..all_offsets[k + 1]];
-                    out.extend(row.iter().map(|&e| entry(k, e)));
-                }
-                out
-            })
-            .collect();
         self.entries.clear();
-        self.entries.reserve(rows.iter().map(Vec::len).sum());
-        for r in rows {
-            self.entries.extend_from_slice(&r);
+        self.entries
+            .reserve(parts.iter().map(|p| p.1.len()).sum::<usize>());
+        for (counts, out) in parts {
+            for c in counts {
+                let last = *self.offsets.last().expect("starts with 0");
+                self.offsets.push(last + c);
+            }
+            self.entries.extend_from_slice(&out);
         }
+        self.assign_mirror_slots(ids);
         self.range = order.range;
         self.reference.clear();
         self.reference.extend_from_slice(position);
         self.reference_h = periodic.map(|b| *b.h());
         self.builds += 1;
+    }
+
+    /// Gives every pair between two blocks its slot among its partner's mirror slots, which
+    /// that partner holds in the order of the pairs' first particles' ids: the owners are
+    /// visited in id order, so each partner's slots fill in that order.
+    fn assign_mirror_slots(&mut self, ids: &[u32]) {
+        let n = self.offsets.len() - 1;
+        let block = |k: usize| k / BLOCK;
+        let mut cross = vec![0u32; n + 1];
+        for k in 0..n {
+            for e in self.of(k) {
+                if block(e.j as usize) != block(k) {
+                    cross[e.j as usize + 1] += 1;
+                }
+            }
+        }
+        for k in 0..n {
+            cross[k + 1] += cross[k];
+        }
+        let mut by_id = vec![0u32; n];
+        for (k, &id) in ids.iter().enumerate() {
+            by_id[id as usize] = k as u32;
+        }
+        let mut next = cross.clone();
+        for &k in &by_id {
+            let k = k as usize;
+            let (lo, hi) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
+            for e in &mut self.entries[lo..hi] {
+                let j = e.j as usize;
+                if block(j) != block(k) {
+                    e.slot = next[j];
+                    next[j] += 1;
+                }
+            }
+        }
+        self.mirror_offsets = cross;
     }
 
     /// Continues the build count of the list this one replaces.
