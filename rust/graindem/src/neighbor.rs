@@ -364,7 +364,8 @@ impl NeighborList {
     }
 
     /// Builds the lists for particles already stored in `order` (see [`spatial_order`]);
-    /// `position` is wrapped into a periodic box, `ids[k]` is the id of internal particle k.
+    /// `position` is wrapped into a periodic box, `ids[k]` is the id of internal particle k (the
+    /// ids are 0..n in some order).
     pub fn build(
         &mut self,
         order: &SpatialOrder,
