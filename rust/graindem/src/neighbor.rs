@@ -531,12 +531,12 @@ struct Cell {
     index: usize,
     /// Whether the step to it crossed a face of a periodic box.
     ///
-    /// When it did not, a pair of particles in the two cells whose distance in their own image
-    /// is in range has its minimum image there: the cells are no narrower than the range r and
-    /// there are at least three a side, so in fractional coordinates the particles lie less
-    /// than 2/3 apart along each axis, while another image in range would need them more than
-    /// 1 − 1/3 apart along one. A pair that is out of range in its own image is out of range
-    /// in every image for the same reason.
+    /// When it did not, no other image of a pair of particles of the two cells is in range, so
+    /// the pair's own image is its minimum image whenever the pair is in range at all: with
+    /// cells no narrower than the range and at least three a side, a pair in range lies less
+    /// than 1/3 apart along each fractional axis in the image that puts it in range, the two
+    /// cells put the particles less than 2/3 apart in their own image, and two images differ
+    /// by 1 along some axis.
     across: bool,
 }
 

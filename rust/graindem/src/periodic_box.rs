@@ -199,7 +199,12 @@ mod tests {
     fn nearest_rounds_half_away_from_zero() {
         let mut cases = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 1e9, -1e9];
         for x in [0.5f64, 1.5] {
-            cases.extend([x.next_down(), x.next_up(), -x.next_down(), -x.next_up()]);
+            // The neighbours of x in the floating-point numbers, on both sides of ±x.
+            let (below, above) = (
+                f64::from_bits(x.to_bits() - 1),
+                f64::from_bits(x.to_bits() + 1),
+            );
+            cases.extend([below, above, -below, -above]);
         }
         let mut seed = 1u64;
         for _ in 0..10_000 {
