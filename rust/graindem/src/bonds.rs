@@ -31,9 +31,9 @@ impl Bond {
                 ),
             ));
         }
-        positive(&format!("bonds[{k}].stiffness"), self.stiffness)?;
-        non_negative(&format!("bonds[{k}].rest_length"), self.rest_length)?;
-        non_negative(&format!("bonds[{k}].damping"), self.damping)
+        positive(|| format!("bonds[{k}].stiffness"), self.stiffness)?;
+        non_negative(|| format!("bonds[{k}].rest_length"), self.rest_length)?;
+        non_negative(|| format!("bonds[{k}].damping"), self.damping)
     }
 
     /// Force on i (the force on j is its opposite) for branch `l` and relative velocity `v_ij`.

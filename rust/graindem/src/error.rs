@@ -56,29 +56,54 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
+/// The name of a checked field: a string, or a closure that formats one (`|| format!("x[{i}]")`),
+/// called only when the check fails, so that checking every element of a large array formats
+/// nothing.
+pub trait FieldName {
+    fn name(self) -> String;
+}
+
+impl FieldName for &str {
+    fn name(self) -> String {
+        self.to_string()
+    }
+}
+
+impl<F: FnOnce() -> String> FieldName for F {
+    fn name(self) -> String {
+        self()
+    }
+}
+
 /// Checks that a scalar is finite and strictly positive.
-pub fn positive(field: &str, value: f64) -> Result<()> {
+pub fn positive(field: impl FieldName, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("= {value} must be finite and > 0")))
+        Err(invalid(
+            field.name(),
+            format!("= {value} must be finite and > 0"),
+        ))
     }
 }
 
 /// Checks that a scalar is finite and not negative.
-pub fn non_negative(field: &str, value: f64) -> Result<()> {
+pub fn non_negative(field: impl FieldName, value: f64) -> Result<()> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("= {value} must be finite and >= 0")))
+        Err(invalid(
+            field.name(),
+            format!("= {value} must be finite and >= 0"),
+        ))
     }
 }
 
 /// Checks that a scalar is finite.
-pub fn finite(field: &str, value: f64) -> Result<()> {
+pub fn finite(field: impl FieldName, value: f64) -> Result<()> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(invalid(field, format!("= {value} must be finite")))
+        Err(invalid(field.name(), format!("= {value} must be finite")))
     }
 }

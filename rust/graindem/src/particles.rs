@@ -48,23 +48,16 @@ fn check_len(field: &str, len: usize, n: usize) -> Result<()> {
     }
 }
 
-/// Checks that every component of `v` is finite, naming the first that is not. (The name is
-/// formatted only then: formatting one per component cost a scene of 10⁶ particles seconds.)
+/// Checks that every component of `v` is finite, naming the first that is not. (Names are
+/// formatted only for a failed check: formatting one per component cost the set-up of 10⁶
+/// particles seconds.)
 pub(crate) fn check_finite_vectors(field: &str, v: &[Vec3]) -> Result<()> {
     for (i, x) in v.iter().enumerate() {
-        if let Some(a) = x.iter().position(|c| !c.is_finite()) {
-            return finite(&format!("{field}[{i}][{a}]"), x[a]);
+        for (a, &c) in x.iter().enumerate() {
+            finite(|| format!("{field}[{i}][{a}]"), c)?;
         }
     }
     Ok(())
-}
-
-/// Checks that `v[i]` is finite and positive, naming it when it is not.
-fn check_positive(field: &str, i: usize, v: &[f64]) -> Result<()> {
-    if v[i].is_finite() && v[i] > 0.0 {
-        return Ok(());
-    }
-    positive(&format!("{field}[{i}]"), v[i])
 }
 
 impl Particles {
@@ -81,8 +74,8 @@ impl Particles {
         check_len("material", init.material.len(), n)?;
         check_len("fixed", init.fixed.len(), n)?;
         for i in 0..n {
-            check_positive("radius", i, &init.radius)?;
-            check_positive("mass", i, &init.mass)?;
+            positive(|| format!("radius[{i}]"), init.radius[i])?;
+            positive(|| format!("mass[{i}]"), init.mass[i])?;
             if init.material[i] as usize >= n_materials {
                 return Err(invalid(
                     format!("material[{i}]"),

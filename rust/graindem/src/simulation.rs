@@ -88,7 +88,7 @@ impl StepParams {
         non_negative("background_damping", self.background_damping)?;
         non_negative("rotational_damping", self.rotational_damping)?;
         for a in 0..3 {
-            finite(&format!("gravity[{a}]"), self.gravity[a])?;
+            finite(|| format!("gravity[{a}]"), self.gravity[a])?;
         }
         non_negative("skin", self.skin)?;
         if self.threads > MAX_THREADS {

@@ -27,14 +27,17 @@ impl PairParams {
                 format!("= {} must be finite and > 0", self.stiffness),
             ));
         }
-        non_negative(&format!("damping{at}"), self.damping)?;
+        non_negative(|| format!("damping{at}"), self.damping)?;
         non_negative(
-            &format!("tangential_stiffness{at}"),
+            || format!("tangential_stiffness{at}"),
             self.tangential_stiffness,
         )?;
-        non_negative(&format!("tangential_damping{at}"), self.tangential_damping)?;
-        non_negative(&format!("friction_static{at}"), self.friction_static)?;
-        non_negative(&format!("friction_dynamic{at}"), self.friction_dynamic)?;
+        non_negative(
+            || format!("tangential_damping{at}"),
+            self.tangential_damping,
+        )?;
+        non_negative(|| format!("friction_static{at}"), self.friction_static)?;
+        non_negative(|| format!("friction_dynamic{at}"), self.friction_dynamic)?;
         if self.friction_dynamic > self.friction_static {
             return Err(invalid(
                 format!("friction_dynamic{at}"),
