@@ -74,13 +74,9 @@ impl<T: Copy, const K: usize> Autotuner<T, K> {
     /// Runs `pass` with [`Self::next`] and reports it; only a pass of a round of trials is
     /// timed.
     pub fn timed<R>(&mut self, pass: impl FnOnce(T) -> R) -> R {
-        if !self.trying() {
-            self.since += 1;
-            return pass(self.current());
-        }
-        let start = Instant::now();
+        let start = self.trying().then(Instant::now);
         let out = pass(self.next());
-        self.report(start.elapsed().as_secs_f64());
+        self.report(start.map_or(0.0, |t| t.elapsed().as_secs_f64()));
         out
     }
 
