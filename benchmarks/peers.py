@@ -6,7 +6,8 @@ For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 409
    are printed with their difference;
 2. timed round-robin — graindem 1 and 2 threads, LAMMPS 1 and 2 MPI ranks, one after the other,
    repeated — each with its own stepping-loop timer (graindem: wall time of `Simulation.run`,
-   set-up and the first force evaluation excluded; LAMMPS: "Loop time").
+   set-up and the first force evaluation excluded; LAMMPS: "Loop time"), with the cache-line
+   round trip between the two cores measured before each repetition (`report.round_trip_ns`).
 The table goes into the `peers` section of BENCHMARKS.md. The machine is shared, so only the
 ratios of one run mean anything.
 
@@ -75,7 +76,11 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
     configs = [("graindem", 1), ("graindem", 2), ("LAMMPS", 1), ("LAMMPS", 2)]
     seconds: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
     z: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
+    trips = []
     for rep in range(reps):
+        trips.append(report.round_trip_ns())
+        print(f"  rep {rep + 1}: cache-line round trip between the cores {trips[-1]:.0f} ns",
+              flush=True)
         # Forward, then backward (ABBA): a drift of the host's speed that is linear in time
         # then weighs on every configuration alike.
         for code, threads in configs if rep % 2 == 0 else configs[::-1]:
@@ -91,7 +96,18 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
     for c in configs:
         t = report.Timing(n=n, steps=steps, seconds=tuple(seconds[c]))
         rows.append((name, n, c[0], c[1], statistics.mean(z[c]), t))
-    return rows, static
+    return rows, static, repetitions(name, n, trips, seconds)
+
+
+def repetitions(name: str, n: int, trips: list[float],
+                seconds: dict[tuple[str, int], list[float]]) -> str:
+    """One line per scene: each repetition's round trip with the 1 → 2 speed-ups it saw."""
+    def up(code: str, k: int) -> float:
+        return seconds[(code, 1)][k] / seconds[(code, 2)][k]
+
+    reps = "; ".join(f"{t:.0f} ns: {up('graindem', k):.2f} / {up('LAMMPS', k):.2f}"
+                     for k, t in enumerate(trips))
+    return f"- {name}, N = {n}: {reps}"
 
 
 def table(rows) -> str:
@@ -159,15 +175,16 @@ def main() -> None:
         install_lammps()
     machine = f"{report.machine()}. {report.ceiling_note()}"
     print(machine, flush=True)
-    rows, statics = [], []
+    rows, statics, reps = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for item in args.scenes:
             name, n = item.split(":")
             n = int(n)
             steps = args.steps if n <= 4096 else args.large_steps
-            r, s = run_scene(name, n, steps, args.reps, Path(tmp))
+            r, s, k = run_scene(name, n, steps, args.reps, Path(tmp))
             rows += r
             statics.append(f"- {name}, N = {n}: {s}")
+            reps.append(k)
     body = "\n".join([
         "## graindem and LAMMPS side by side (`benchmarks/peers.py`)",
         "",
@@ -185,6 +202,12 @@ def main() -> None:
         table(rows),
         "",
         ratios(rows),
+        "",
+        "Each repetition's cache-line round trip between the two cores, measured just before it, "
+        "with the 1 → 2 speed-ups of that repetition (graindem threads / LAMMPS ranks): the two "
+        "threads of one simulation share written data, the ranks exchange copies.",
+        "",
+        *reps,
     ])
     print(body)
     if not args.no_write:

@@ -65,11 +65,28 @@ def core_ceiling(n: int = 4_000_000) -> float:
     return 2.0 * single / double
 
 
+def round_trip_ns() -> float:
+    """Median of three measurements of the time a cache line takes to pass from one core to the
+    other and back (``graindem.core_round_trip_ns``).
+
+    Two independent processes share no written data, so the core ceiling does not see this; the
+    two threads of one simulation do (the particles along their boundary, the mirror slots). On
+    the virtual machine of ``BENCHMARKS.md`` the round trip moves between ~100 and ~400 ns within
+    minutes, and the two-thread step with it (``docs/decisions.md``).
+    """
+    import graindem
+
+    graindem.core_round_trip_ns(1000)  # both threads started and on their cores
+    return statistics.median(graindem.core_round_trip_ns(50_000) for _ in range(3))
+
+
 def ceiling_note() -> str:
-    """One sentence with the measured two-core ceiling, for the machine line of a section."""
+    """One sentence with the measured two-core ceiling and cross-core round trip, for the
+    machine line of a section."""
     c = core_ceiling()
     return (f"Two-core ceiling measured at start: {c:.2f}× (an arithmetic loop in two processes "
-            "at once against one; 2.00 on two free cores)")
+            "at once against one; 2.00 on two free cores); cache-line round trip between the "
+            f"two cores {round_trip_ns():.0f} ns")
 
 
 def command() -> str:

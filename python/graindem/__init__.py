@@ -4,7 +4,7 @@ A Rust engine (contact laws, tangential history, periodic deformable box, veloci
 parallel force loops) driven from Python in SI units.
 """
 
-from graindem._graindem import __version__
+from graindem._graindem import __version__, core_round_trip_ns
 from graindem.materials import (
     BACKGROUND_DAMPING,
     GLASS,
@@ -36,6 +36,7 @@ __all__ = [
     "Simulation",
     "UnitSystem",
     "__version__",
+    "core_round_trip_ns",
     "effective_modulus",
     "pair_parameters",
 ]

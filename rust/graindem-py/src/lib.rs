@@ -4,11 +4,29 @@ mod convert;
 mod engine;
 mod errors;
 
+use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
+
+/// Mean time in nanoseconds a cache line takes to pass from one core to another and back,
+/// measured by two threads bouncing a counter `rounds` times (`graindem::cpu::line_round_trip`).
+/// It tells how much a second thread of one simulation can gain on this machine at this moment.
+#[pyfunction]
+#[pyo3(signature = (rounds = None))]
+fn core_round_trip_ns(py: Python<'_>, rounds: Option<&Bound<'_, PyAny>>) -> PyResult<f64> {
+    let rounds = rounds.map_or(Ok(100_000), |r| convert::count("rounds", r))?;
+    let rounds = u32::try_from(rounds)
+        .ok()
+        .filter(|&r| r > 0)
+        .ok_or_else(|| errors::value_error("rounds", "must be from 1 to 2**32 - 1"))?;
+    py.detach(|| graindem::cpu::line_round_trip(rounds))
+        .map(|t| t.as_secs_f64() * 1e9)
+        .map_err(|e| PyOSError::new_err(format!("core_round_trip_ns: {e}")))
+}
 
 #[pymodule]
 fn _graindem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<engine::Engine>()?;
+    m.add_function(wrap_pyfunction!(core_round_trip_ns, m)?)?;
     m.add(
         "InstabilityError",
         m.py().get_type::<errors::InstabilityError>(),

@@ -4,6 +4,15 @@
 //! AVX-512, and a simulation runs the widest version its processor has. The results do not
 //! depend on the choice: Rust never fuses a multiply and an add on its own, so every version
 //! performs the same IEEE operations in the same order (`tests/lane_kernel_parity.rs`).
+//!
+//! Also how long written data takes to pass between two cores ([`line_round_trip`]), which sets
+//! what a second thread gains.
+
+use std::sync::atomic::{
+    AtomicU64,
+    Ordering::{Acquire, Release},
+};
+use std::time::{Duration, Instant};
 
 /// A set of vector instructions the hot loops are compiled for, from the narrowest.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -43,6 +52,56 @@ impl VectorUnit {
     }
 }
 
+/// The mean time a cache line takes to travel from one core to another and back, measured by
+/// two threads that pass a counter on a line of its own to and fro `rounds` times (at least
+/// once). Where the operating system runs the two threads on two cores this is the latency of
+/// sharing written data between them; the step's threads share the lines of the particles along
+/// their boundary and the mirror slots of the pairs across it, and on a virtual machine whose
+/// two virtual CPUs the hypervisor moves between nearby and distant physical cores, a step on
+/// two threads ran at 1.7 times the speed of one at a round trip of ~100 ns and at 0.85 times
+/// at ~400 ns (`docs/decisions.md`). The benchmarks print it beside their timings.
+///
+/// A waiting thread spins for a while and then yields, so that the measurement also ends on a
+/// single core (where it then measures the scheduler). Errors only when the second thread
+/// cannot be started.
+pub fn line_round_trip(rounds: u32) -> std::io::Result<Duration> {
+    let rounds = u64::from(rounds.max(1));
+    let line = Line(AtomicU64::new(0));
+    std::thread::scope(|scope| {
+        let echo = std::thread::Builder::new().spawn_scoped(scope, || {
+            for k in 0..rounds {
+                wait_for(&line.0, 2 * k + 1);
+                line.0.store(2 * k + 2, Release);
+            }
+        })?;
+        let t0 = Instant::now();
+        for k in 0..rounds {
+            line.0.store(2 * k + 1, Release);
+            wait_for(&line.0, 2 * k + 2);
+        }
+        let elapsed = t0.elapsed();
+        echo.join().expect("the echo thread does not panic");
+        Ok(elapsed / rounds as u32)
+    })
+}
+
+/// A counter alone on its cache line (and the adjacent line the prefetcher pairs with it).
+#[repr(align(128))]
+struct Line(AtomicU64);
+
+/// Waits until `flag` holds `value`: spins, then yields the core.
+fn wait_for(flag: &AtomicU64, value: u64) {
+    let mut spins = 0u32;
+    while flag.load(Acquire) != value {
+        if spins < 4096 {
+            spins += 1;
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +116,16 @@ mod tests {
         }
         assert_eq!(widest.at_most(), widest);
         assert_eq!(VectorUnit::Baseline.at_most(), VectorUnit::Baseline);
+    }
+
+    #[test]
+    fn a_round_trip_ends_and_takes_time() {
+        for rounds in [0, 1, 1000] {
+            let t = line_round_trip(rounds).unwrap();
+            assert!(
+                t > Duration::ZERO && t < Duration::from_millis(100),
+                "{t:?}"
+            );
+        }
     }
 }
