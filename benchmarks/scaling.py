@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import time
@@ -64,13 +65,16 @@ def child(n: int, reps: int, particle_steps: float) -> dict:
     two.pressure()
     steps = max(10, int(particle_steps / n))
     seconds: dict[int, list[float]] = {1: [], 2: []}
+    trips = []
     for _ in range(reps):
+        trips.append(report.round_trip_ns())
         for threads, sim in ((1, one), (2, two)):
             t0 = time.perf_counter()
             sim.run(steps)
             seconds[threads].append(time.perf_counter() - t0)
     z = 2.0 * len(one.contacts()["i"]) / n
-    return {"n": n, "steps": steps, "memory": memory, "z": z, "seconds": seconds}
+    return {"n": n, "steps": steps, "memory": memory, "z": z, "seconds": seconds,
+            "trip": statistics.median(trips)}
 
 
 def main() -> None:
@@ -105,8 +109,9 @@ def main() -> None:
               f"z = {r['z']:.3f}", flush=True)
     ref = [r for r in rows if r["n"] >= 10_000]
     lines = ["| N | z | steps × runs | ns per particle-step, 1 thread (median / best) | "
-             "2 threads (median / best) | 1→2 speed-up (median) | memory [B/particle] |",
-             "|---|---|---|---|---|---|---|"]
+             "2 threads (median / best) | 1→2 speed-up (median) | round trip [ns] | "
+             "memory [B/particle] |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         n = r["n"]
         t1 = report.Timing(n, r["steps"], tuple(r["seconds"]["1"]))
@@ -114,7 +119,7 @@ def main() -> None:
         lines.append(f"| {n} | {r['z']:.3f} | {r['steps']} x {len(t1.seconds)} | "
                      f"{1e9 / t1.median:.1f} / {1e9 / t1.best:.1f} | "
                      f"{1e9 / t2.median:.1f} / {1e9 / t2.best:.1f} | "
-                     f"{t2.median / t1.median:.2f} | {r['memory']:.0f} |")
+                     f"{t2.median / t1.median:.2f} | {r['trip']:.0f} | {r['memory']:.0f} |")
     spread = []
     for th in ("1", "2"):
         costs = [1.0 / report.Timing(r["n"], r["steps"], tuple(r["seconds"][th])).median
@@ -127,8 +132,10 @@ def main() -> None:
         "",
         f"Machine: {machine}. S-Hertz (Hertz–Mindlin, μ = 0.3, static packing; N > 4096 tile "
         "the 4096 packing). Memory: resident-set growth when the 1-thread simulation is "
-        "built, divided by N. The machine is shared: compare within a row or a column of one "
-        "run.",
+        "built, divided by N. Round trip: the time a cache line takes between the two cores "
+        "(`report.round_trip_ns`), median of the readings before each repetition; the two "
+        "threads of a small scene gain less when it is long (`docs/decisions.md`). The machine "
+        "is shared: compare within a row or a column of one run.",
         "",
         *lines,
         "",
