@@ -70,9 +70,9 @@ def round_trip_ns() -> float:
     other and back (``graindem.core_round_trip_ns``).
 
     Two independent processes share no written data, so the core ceiling does not see this; the
-    two threads of one simulation do (the particles along their boundary, the mirror slots). On
-    the virtual machine of ``BENCHMARKS.md`` the round trip moves between ~100 and ~400 ns within
-    minutes, and the two-thread step with it (``docs/decisions.md``).
+    two threads of one simulation do. On the virtual machine of ``BENCHMARKS.md`` the round trip
+    moves between ~100 and ~450 ns within seconds, and the speed of a two-thread step of a small
+    scene mostly with it (``docs/decisions.md``); a reading describes its own moment only.
     """
     import graindem
 

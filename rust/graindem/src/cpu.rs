@@ -55,11 +55,11 @@ impl VectorUnit {
 /// The mean time a cache line takes to travel from one core to another and back, measured by
 /// two threads that pass a counter on a line of its own to and fro `rounds` times (at least
 /// once). Where the operating system runs the two threads on two cores this is the latency of
-/// sharing written data between them; the step's threads share the lines of the particles along
-/// their boundary and the mirror slots of the pairs across it, and on a virtual machine whose
-/// two virtual CPUs the hypervisor moves between nearby and distant physical cores, a step on
-/// two threads ran at 1.7 times the speed of one at a round trip of ~100 ns and at 0.85 times
-/// at ~400 ns (`docs/decisions.md`). The benchmarks print it beside their timings.
+/// sharing written data between them. On a virtual machine whose hypervisor moves its two
+/// virtual CPUs between nearby and distant physical cores it changes within seconds, and a step
+/// of one simulation on two threads with it: at N = 4096 it ran at 1.7 times the speed of one
+/// thread at ~100 ns and at 0.85 times at 350–450 ns, while two independent simulations ran at
+/// full speed throughout (`docs/decisions.md`). The benchmarks print it beside their timings.
 ///
 /// A waiting thread spins for a while and then yields, so that the measurement also ends on a
 /// single core (where it then measures the scheduler). Errors only when the second thread
