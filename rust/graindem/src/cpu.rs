@@ -80,7 +80,8 @@ pub fn line_round_trip(rounds: u32) -> std::io::Result<Duration> {
             wait_for(&line.0, 2 * k + 2);
         }
         let elapsed = t0.elapsed();
-        echo.join().expect("the echo thread does not panic");
+        echo.join()
+            .map_err(|_| std::io::Error::other("the echo thread stopped early"))?;
         Ok(elapsed / rounds as u32)
     })
 }
