@@ -12,6 +12,7 @@
 //! - [`Integrator::SymplecticEuler`]: forces → kick → drift. First order, one force evaluation
 //!   per step like the others; kept to chart speed against accuracy.
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use crate::cpu::VectorUnit;
@@ -61,11 +62,16 @@ impl Integrator {
     }
 }
 
-/// Splits an optional per-particle slice into the pieces of `chunk` particles.
-fn pieces<T>(v: Option<&mut [T]>, chunk: usize, count: usize) -> Vec<Option<&mut [T]>> {
+/// Splits an optional per-particle slice into the pieces of `chunk` particles (`count` times
+/// `None` without it), without allocating.
+fn pieces<T: Send>(
+    v: Option<&mut [T]>,
+    chunk: usize,
+    count: usize,
+) -> impl IndexedParallelIterator<Item = Option<&mut [T]>> {
     match v {
-        Some(v) => v.chunks_mut(chunk).map(Some).collect(),
-        None => (0..count).map(|_| None).collect(),
+        Some(v) => Either::Left(v.par_chunks_mut(chunk).map(Some)),
+        None => Either::Right(rayon::iter::repeat_n((), count).map(|()| None)),
     }
 }
 
@@ -158,8 +164,13 @@ const CHUNK: usize = 256;
 /// stay in the first-level cache from one step to the next.
 const PIECE: usize = 64;
 
+/// What the chunks of the last [`Sweep`] found, kept from one sweep to the next so that a step
+/// allocates nothing (the vector is refilled in place).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ChunkReports(Vec<ChunkReport>);
+
 /// What one chunk of a sweep found.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 struct ChunkReport {
     worst: f64,
     kinetic: f64,
@@ -189,8 +200,8 @@ struct Chunk<'c> {
 }
 
 impl Sweep<'_> {
-    /// Runs the sweep.
-    pub fn run(&self, a: SweepArrays<'_>) -> SweepReport {
+    /// Runs the sweep, its chunks reporting into `reports`.
+    pub fn run(&self, a: SweepArrays<'_>, reports: &mut ChunkReports) -> SweepReport {
         let n = a.position.len();
         let count = n.div_ceil(CHUNK);
         let inertial = Inertial {
@@ -209,8 +220,8 @@ impl Sweep<'_> {
         let dw = pieces(with_damping.then_some(a.damping.1), CHUNK, count);
         let s = *self;
         let tail = Tail::new(count);
-        let chunks: Vec<ChunkReport> = a
-            .position
+        let chunks = &mut reports.0;
+        a.position
             .par_chunks_mut(CHUNK)
             .zip(a.velocity.par_chunks_mut(CHUNK))
             .zip(a.angular_velocity.par_chunks_mut(CHUNK))
@@ -219,8 +230,8 @@ impl Sweep<'_> {
                     .par_chunks_mut(CHUNK)
                     .zip(a.torque.par_chunks_mut(CHUNK)),
             )
-            .zip(refs.into_par_iter())
-            .zip(dv.into_par_iter().zip(dw.into_par_iter()))
+            .zip(refs)
+            .zip(dv.zip(dw))
             .enumerate()
             .map(|(c, (((((x, v), w), (f, t)), r), (dv, dw)))| {
                 tail.start();
@@ -239,7 +250,7 @@ impl Sweep<'_> {
                 tail.finish();
                 out
             })
-            .collect();
+            .collect_into_vec(chunks);
         SweepReport {
             max_displacement2: chunks.iter().map(|c| c.worst).fold(0.0, f64::max),
             kinetic: (s.kinetic != KineticAt::None).then(|| chunks.iter().map(|c| c.kinetic).sum()),
@@ -668,19 +679,22 @@ mod tests {
                                     let mut want = start.clone();
                                     let expected = by_definition(&sweep, &mut want, &p);
                                     let mut got = start.clone();
-                                    let report = sweep.run(SweepArrays {
-                                        position: &mut got.x,
-                                        velocity: &mut got.v,
-                                        angular_velocity: &mut got.w,
-                                        force: &mut got.f,
-                                        torque: &mut got.t,
-                                        damping: (&mut got.dv, &mut got.dw),
-                                        mass: &mass,
-                                        inertia: &inertia,
-                                        inv_mass: &inv_mass,
-                                        inv_inertia: &inv_inertia,
-                                        reference: &mut got.r,
-                                    });
+                                    let report = sweep.run(
+                                        SweepArrays {
+                                            position: &mut got.x,
+                                            velocity: &mut got.v,
+                                            angular_velocity: &mut got.w,
+                                            force: &mut got.f,
+                                            torque: &mut got.t,
+                                            damping: (&mut got.dv, &mut got.dw),
+                                            mass: &mass,
+                                            inertia: &inertia,
+                                            inv_mass: &inv_mass,
+                                            inv_inertia: &inv_inertia,
+                                            reference: &mut got.r,
+                                        },
+                                        &mut ChunkReports::default(),
+                                    );
                                     assert_eq!(got, want, "state, case {cases}");
                                     assert_eq!(
                                         report.kinetic, expected.kinetic,

@@ -28,8 +28,8 @@ use crate::contact::{
 use crate::cpu::VectorUnit;
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
 use crate::forces::{
-    complete, pair_pass, BodyForces, ContactRecord, ForceInputs, Mirrors, PassSummary, Prefetch,
-    CLEAN,
+    complete, pair_pass, BlockResults, BodyForces, ContactRecord, ForceInputs, Mirrors,
+    PassSummary, Prefetch, CLEAN,
 };
 use crate::guard::KineticGuard;
 use crate::integrate::{Completion, Integrator, KineticAt, Sweep, SweepArrays};
@@ -622,6 +622,7 @@ impl Simulation {
                         torque: &mut w.torque,
                         mirrors: &mut w.mirrors,
                         records: record.then_some(contacts),
+                        results: &mut w.block_results,
                         prefetch,
                         vector,
                     };
@@ -904,19 +905,22 @@ impl Simulation {
             kinetic,
             vector: self.vector,
         };
-        let report = sweep.run(SweepArrays {
-            position: &mut w.position,
-            velocity: &mut w.velocity,
-            angular_velocity: &mut w.angular_velocity,
-            force: &mut w.force,
-            torque: &mut w.torque,
-            damping: (&mut w.damping_velocity, &mut w.damping_angular_velocity),
-            mass: &w.mass,
-            inertia: &w.inertia,
-            inv_mass: &w.inv_mass,
-            inv_inertia: &w.inv_inertia,
-            reference,
-        });
+        let report = sweep.run(
+            SweepArrays {
+                position: &mut w.position,
+                velocity: &mut w.velocity,
+                angular_velocity: &mut w.angular_velocity,
+                force: &mut w.force,
+                torque: &mut w.torque,
+                damping: (&mut w.damping_velocity, &mut w.damping_angular_velocity),
+                mass: &w.mass,
+                inertia: &w.inertia,
+                inv_mass: &w.inv_mass,
+                inv_inertia: &w.inv_inertia,
+                reference,
+            },
+            &mut w.chunk_reports,
+        );
         self.incomplete = false;
         if !report.forces_finite {
             return Err(
@@ -1241,6 +1245,7 @@ struct Outputs<'a> {
     mirrors: &'a mut Mirrors,
     /// Where the touching pairs go, on a recording evaluation.
     records: Option<&'a mut Vec<ContactRecord>>,
+    results: &'a mut BlockResults,
     prefetch: Prefetch,
     vector: VectorUnit,
 }
@@ -1251,18 +1256,18 @@ fn dispatch_t<N: NormalLaw, const P: bool>(
     list: &NeighborList,
     o: Outputs<'_>,
 ) -> PassSummary {
-    let (s, f, t, m, r, p, v) = (
-        o.springs, o.force, o.torque, o.mirrors, o.records, o.prefetch, o.vector,
+    let (s, f, t, m, r, b, p, v) = (
+        o.springs, o.force, o.torque, o.mirrors, o.records, o.results, o.prefetch, o.vector,
     );
     match model.tangential {
         TangentialModel::Frictionless => {
-            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, p, v)
+            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, b, p, v)
         }
         TangentialModel::Linear => {
-            pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, p, v)
+            pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, b, p, v)
         }
         TangentialModel::Mindlin => {
-            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, p, v)
+            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, b, p, v)
         }
     }
 }

@@ -8,7 +8,8 @@
 
 use rayon::prelude::*;
 
-use crate::forces::Mirrors;
+use crate::forces::{BlockResults, Mirrors};
+use crate::integrate::ChunkReports;
 use crate::math::Vec3;
 use crate::neighbor::permute;
 use crate::particles::Particles;
@@ -43,6 +44,10 @@ pub(crate) struct Workspace {
     pub springs: Vec<Vec3>,
     /// The mirror slots of the neighbour list.
     pub mirrors: Mirrors,
+    /// What the blocks of the last pair pass returned, and the chunks of the last sweep:
+    /// refilled in place, so that a step allocates nothing.
+    pub block_results: BlockResults,
+    pub chunk_reports: ChunkReports,
 }
 
 impl Workspace {
@@ -76,6 +81,8 @@ impl Workspace {
             material: p.material.clone(),
             springs: Vec::new(),
             mirrors: Mirrors::default(),
+            block_results: BlockResults::default(),
+            chunk_reports: ChunkReports::default(),
         }
     }
 

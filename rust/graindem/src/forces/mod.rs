@@ -20,6 +20,7 @@
 //! lanes cost more than the pairs), one by one (`own_pairs`). Both call `contact::pair`, and add
 //! in the same order: the same bits.
 
+mod block_springs;
 mod lanes;
 
 use rayon::prelude::*;
@@ -32,6 +33,7 @@ use crate::cpu::VectorUnit;
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{Entry, NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 use crate::region::Tail;
+use block_springs::BlockSprings;
 
 /// Particles per parallel task.
 const CHUNK: usize = 64;
@@ -397,8 +399,9 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
 /// particle's sum of its own pairs is finite (which holds exactly when every pair's force is).
 /// With `records` it refills that vector with the touching pairs sorted by (i, j), in its own
 /// allocation: at N = 10⁶ the records take ~380 MB, and memory freshly mapped for them at every
-/// recording step cost more than the step itself. `prefetch` and `vector` (the instructions
-/// the lane kernel is compiled for, capped at what the processor has) change the speed only.
+/// recording step cost more than the step itself. `results` keeps the blocks' results from pass
+/// to pass. `prefetch` and `vector` (the instructions the lane kernel is compiled for, capped at
+/// what the processor has) change the speed only.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
@@ -408,6 +411,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     torque: &mut [Vec3],
     mirrors: &mut Mirrors,
     records: Option<&mut Vec<ContactRecord>>,
+    results: &mut BlockResults,
     prefetch: Prefetch,
     vector: VectorUnit,
 ) -> PassSummary {
@@ -436,17 +440,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     }
     let chunks = n.div_ceil(BLOCK);
     let bounds = |c: usize| (c * BLOCK, ((c + 1) * BLOCK).min(n));
-    let spring_pieces: Vec<&mut [Vec3]> = if T::ACTIVE {
-        split_lengths(
-            springs,
-            (0..chunks).map(|c| {
-                let (lo, hi) = bounds(c);
-                (list.offsets()[hi] - list.offsets()[lo]) as usize
-            }),
-        )
-    } else {
-        (0..chunks).map(|_| <&mut [Vec3]>::default()).collect()
-    };
+    let spring_pieces = BlockSprings::new(T::ACTIVE.then_some(springs), list.offsets(), chunks);
     let slots = SlotWriter::new(mirrors);
     let prefetching = prefetch == Prefetch::Partners;
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
@@ -501,21 +495,28 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         tail.finish();
         (summary, rec)
     };
-    let blocks: Vec<(PassSummary, BlockRecords)> = force
+    let blocks = &mut results.0;
+    force
         .par_chunks_mut(BLOCK)
         .zip(torque.par_chunks_mut(BLOCK))
-        .zip(spring_pieces.into_par_iter())
+        .zip(spring_pieces)
         .enumerate()
         .map(run)
-        .collect();
+        .collect_into_vec(blocks);
     if let Some(out) = records {
-        in_id_order(&blocks, inp.rank, out);
+        in_id_order(blocks, inp.rank, out);
     }
     blocks.iter().fold(CLEAN, |s, b| s.merge(b.0))
 }
 
+/// What each block of a [`pair_pass`] returned, kept from one pass to the next so that a step
+/// allocates nothing (the vector is refilled in place).
+#[derive(Debug, Clone, Default)]
+pub struct BlockResults(Vec<(PassSummary, BlockRecords)>);
+
 /// The contacts one block recorded: particle by particle in internal order, each particle's in
 /// the order of its partners' ids.
+#[derive(Debug, Clone)]
 struct BlockRecords {
     records: Vec<ContactRecord>,
     /// `records[starts[m]..starts[m + 1]]` are the records of the block's particle m.
