@@ -503,10 +503,14 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         .enumerate()
         .map(run)
         .collect_into_vec(blocks);
+    let summary = blocks.iter().fold(CLEAN, |s, b| s.merge(b.0));
     if let Some(out) = records {
         in_id_order(blocks, inp.rank, out);
+        // The blocks' own records are copies of `out` (~380 MB at N = 10⁶): freed now, not at
+        // the next pass.
+        blocks.clear();
     }
-    blocks.iter().fold(CLEAN, |s, b| s.merge(b.0))
+    summary
 }
 
 /// What each block of a [`pair_pass`] returned, kept from one pass to the next so that a step
