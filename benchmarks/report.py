@@ -71,8 +71,9 @@ def round_trip_ns() -> float:
 
     Two independent processes share no written data, so the core ceiling does not see this; the
     two threads of one simulation do. On the virtual machine of ``BENCHMARKS.md`` the round trip
-    moves between ~100 and ~450 ns within seconds, and the speed of a two-thread step of a small
-    scene mostly with it (``docs/decisions.md``); a reading describes its own moment only.
+    moves between ~100 and ~450 ns within seconds; the speed of a two-thread step of a small
+    scene went with it in some measurements and not in others (``docs/decisions.md``), so a
+    reading describes its own moment only.
     """
     import graindem
 

@@ -10,7 +10,8 @@ use pyo3::prelude::*;
 /// Mean time in nanoseconds a cache line takes to pass from one core to another and back,
 /// measured by two threads bouncing a counter `rounds` times (`graindem::cpu::line_round_trip`).
 /// On the benchmark host a long round trip went with a small gain from a second thread of one
-/// simulation (`docs/decisions.md`); a reading describes its own moment only.
+/// simulation in some measurements and not in others (`docs/decisions.md`); a reading
+/// describes its own moment only.
 #[pyfunction]
 #[pyo3(signature = (rounds = None))]
 fn core_round_trip_ns(py: Python<'_>, rounds: Option<&Bound<'_, PyAny>>) -> PyResult<f64> {
