@@ -133,9 +133,10 @@ def main() -> None:
         f"Machine: {machine}. S-Hertz (Hertz–Mindlin, μ = 0.3, static packing; N > 4096 tile "
         "the 4096 packing). Memory: resident-set growth when the 1-thread simulation is "
         "built, divided by N. Round trip: the time a cache line takes between the two cores "
-        "(`report.round_trip_ns`), median of the readings before each repetition; the two "
-        "threads of a small scene gain less when it is long (`docs/decisions.md`). The machine "
-        "is shared: compare within a row or a column of one run.",
+        "(`report.round_trip_ns`), median of the readings before each repetition; what the "
+        "two threads of a small scene gain went with it in some measurements and not in others "
+        "(`docs/decisions.md`). The machine is shared: compare within a row or a column of one "
+        "run.",
         "",
         *lines,
         "",

@@ -5,8 +5,8 @@
 //! depend on the choice: Rust never fuses a multiply and an add on its own, so every version
 //! performs the same IEEE operations in the same order (`tests/lane_kernel_parity.rs`).
 //!
-//! Also how long written data takes to pass between two cores ([`line_round_trip`]), which sets
-//! what a second thread gains.
+//! Also how long written data takes to pass between two cores ([`line_round_trip`]), which the
+//! benchmarks print beside what a second thread gains.
 
 use std::sync::atomic::{
     AtomicU64,
@@ -56,10 +56,10 @@ impl VectorUnit {
 /// two threads that pass a counter on a line of its own to and fro `rounds` times (at least
 /// once). Where the operating system runs the two threads on two cores this is the latency of
 /// sharing written data between them. On a virtual machine whose hypervisor moves its two
-/// virtual CPUs between nearby and distant physical cores it changes within seconds, and a step
-/// of one simulation on two threads with it: at N = 4096 it ran at 1.7 times the speed of one
-/// thread at ~100 ns and at 0.85 times at 350–450 ns, while two independent simulations ran at
-/// full speed throughout (`docs/decisions.md`). The benchmarks print it beside their timings.
+/// virtual CPUs between nearby and distant physical cores it changes within seconds. In some
+/// measurements a step of one simulation on two threads changed with it (at N = 4096, 1.7 times
+/// the speed of one thread at ~100 ns, 0.85 times at 350–450 ns), in others not
+/// (`docs/decisions.md`). The benchmarks print it beside their timings.
 ///
 /// A waiting thread spins for a while and then yields, so that the measurement also ends on a
 /// single core (where it then measures the scheduler). Errors only when the second thread

@@ -24,9 +24,10 @@ pub(super) struct BlockSprings<'s> {
 }
 
 impl<'s> BlockSprings<'s> {
-    /// The springs of every block of a list with row offsets `offsets`, or as many empty pieces
-    /// as `blocks` when `springs` is `None`.
-    pub fn new(springs: Option<&'s mut [Vec3]>, offsets: &'s [u32], blocks: usize) -> Self {
+    /// The springs of every block of a list with row offsets `offsets` (n + 1 entries), or one
+    /// empty piece per block when `springs` is `None`.
+    pub fn new(springs: Option<&'s mut [Vec3]>, offsets: &'s [u32]) -> Self {
+        let blocks = offsets.len().saturating_sub(1).div_ceil(BLOCK);
         let (springs, offsets) = match springs {
             Some(s) => (s, Some(offsets)),
             None => (<&mut [Vec3]>::default(), None),
@@ -178,7 +179,7 @@ mod tests {
             .build()
             .unwrap();
         let pieces: Vec<(usize, usize, usize)> = pool.install(|| {
-            BlockSprings::new(Some(&mut springs), &o, blocks)
+            BlockSprings::new(Some(&mut springs), &o)
                 .with_min_len(1)
                 .enumerate()
                 .map(|(c, s)| (c, s.len(), s.first().map_or(0, |v| v.x as usize)))
@@ -194,7 +195,7 @@ mod tests {
             );
         }
         // Sequentially, from both ends.
-        let mut it = Producer::into_iter(BlockSprings::new(Some(&mut springs), &o, blocks));
+        let mut it = Producer::into_iter(BlockSprings::new(Some(&mut springs), &o));
         let last = it.next_back().unwrap();
         assert_eq!(last.len(), (o[n] - o[(blocks - 1) * BLOCK]) as usize);
         assert_eq!(it.len(), blocks - 1);
@@ -207,7 +208,7 @@ mod tests {
     #[test]
     fn without_springs_every_piece_is_empty() {
         let o = offsets(3 * BLOCK);
-        let pieces = Producer::into_iter(BlockSprings::new(None, &o, 3));
+        let pieces = Producer::into_iter(BlockSprings::new(None, &o));
         let pieces: Vec<usize> = pieces.map(|s| s.len()).collect();
         assert_eq!(pieces, vec![0, 0, 0]);
     }

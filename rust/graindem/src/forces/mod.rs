@@ -440,7 +440,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     }
     let chunks = n.div_ceil(BLOCK);
     let bounds = |c: usize| (c * BLOCK, ((c + 1) * BLOCK).min(n));
-    let spring_pieces = BlockSprings::new(T::ACTIVE.then_some(springs), list.offsets(), chunks);
+    let spring_pieces = BlockSprings::new(T::ACTIVE.then_some(springs), list.offsets());
     let slots = SlotWriter::new(mirrors);
     let prefetching = prefetch == Prefetch::Partners;
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
