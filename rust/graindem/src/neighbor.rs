@@ -63,7 +63,9 @@ pub fn image_of(index: u32) -> [i32; 3] {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Entry {
     pub j: u32,
-    image: u32,
+    /// The image of b (`image_index`, below [`IMAGE_BITS`] bits) and, above them, a's place in
+    /// its [`BLOCK`].
+    packed: u32,
     /// Index of the mirror slot (in `NeighborList::mirror_offsets` numbering), or [`INTRA`]
     /// when a and b lie in the same [`BLOCK`].
     pub slot: u32,
@@ -73,9 +75,19 @@ impl Entry {
     /// Index of the image of b relative to a, see [`image_index`].
     #[inline(always)]
     pub fn image(self) -> u32 {
-        self.image
+        self.packed & ((1 << IMAGE_BITS) - 1)
+    }
+
+    /// The place of the entry's first particle a in its [`BLOCK`] (a − the block's first).
+    #[inline(always)]
+    pub fn owner_in_block(self) -> usize {
+        (self.packed >> IMAGE_BITS) as usize
     }
 }
+
+/// Bits of [`Entry`]'s packed field that hold the image (27 images need 5).
+const IMAGE_BITS: u32 = 8;
+const _: () = assert!(27 <= 1 << IMAGE_BITS && (BLOCK as u64) << IMAGE_BITS <= 1 << 32);
 
 /// How candidates are found.
 #[derive(Debug, Clone)]
@@ -392,7 +404,7 @@ impl NeighborList {
             let cut = radius[a] + radius[b] + skin;
             (d.norm_squared() < cut * cut).then_some(Entry {
                 j: b as u32,
-                image,
+                packed: image | (((a % BLOCK) as u32) << IMAGE_BITS),
                 slot: INTRA,
             })
         };
@@ -727,7 +739,8 @@ mod tests {
     }
 
     #[test]
-    fn every_mirror_slot_belongs_to_one_pair_between_blocks_in_partner_id_order() {
+    fn every_mirror_slot_belongs_to_one_pair_between_blocks_in_partner_id_order_and_entries_name_their_owner(
+    ) {
         let n = 1500;
         let (pos, rad, b) = scene(n, 3);
         let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
@@ -737,6 +750,8 @@ mod tests {
             let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
             assert!(partners.windows(2).all(|w| w[0] < w[1]));
             for e in list.of(k) {
+                assert_eq!(e.owner_in_block(), k % BLOCK, "the entry names its owner");
+                assert!(e.image() < 27);
                 let j = e.j as usize;
                 if j / BLOCK == k / BLOCK {
                     assert_eq!(e.slot, INTRA);

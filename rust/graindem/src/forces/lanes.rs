@@ -9,13 +9,20 @@
 //! Each pair sees the same IEEE operations and every sum runs in the same order, so the bits
 //! are the same (`tests/lane_kernel_parity.rs`).
 //!
+//! Whether a pair touches, whether its partner lies in the block and where one particle's pairs
+//! end are data the branch predictor cannot learn, so the reader and the sums decide them
+//! without branches: every pair is written into the next lane and into the settled state of a
+//! pair apart (spring and mirror slot zero), and the lane is kept only if the pair touches; a
+//! pair's owner is read from its entry, not found by walking the rows; and the sums move on to
+//! the next particle by selecting where they are added (`docs/decisions.md`).
+//!
 //! With the two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves,
 //! and the pass keeps to one by one. With AVX2 or AVX-512 the lanes serve frictionless pairs as
 //! well (measurements in `docs/decisions.md`).
 
 use super::{
-    at, branch, kinematics, prefetch_partners, relative_overlap, settle_apart, Block, ForceInputs,
-    PassSummary, SlotWriter,
+    at, branch, kinematics, prefetch_partners, relative_overlap, Block, ForceInputs, PassSummary,
+    SlotWriter,
 };
 use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
@@ -207,24 +214,46 @@ struct Sums {
     a: usize,
     force: Vec3,
     torque: Vec3,
+    /// The sum of every sum added times zero: zero while they are all finite, NaN after one
+    /// that is not (∞ · 0 and NaN · 0 are NaN), a test without a branch.
+    poison: Vec3,
     summary: PassSummary,
 }
 
 impl Sums {
-    /// Adds the sums to particle `a` of `block` and moves on to the next particle.
+    /// Moves the sums on to particle `a` (≥ the current one, or the block's end). When `a` is
+    /// another particle, the sums are added to the current one's force and torque in `block`
+    /// and start again from zero; when it is the same, they are added into `spare` instead and
+    /// kept, so that no branch decides it. The particles skipped in between have no touching
+    /// pair, and adding their zero sums would change nothing: a force that starts at +0 and
+    /// is only added to is never −0. A partial sum that is not finite leaves the whole one not
+    /// finite, so testing every sum added is the same test.
     #[inline(always)]
-    fn close<T: TangentialLaw>(&mut self, block: &mut Block<'_>) {
+    fn switch<T: TangentialLaw>(&mut self, a: usize, block: &mut Block<'_>, spare: &mut [Vec3; 2]) {
+        let next = a != self.a;
         let m = self.a - block.lo;
-        block.f[m] += self.force;
-        let mut finite = self.force.iter().all(|v| v.is_finite());
-        if T::ACTIVE {
-            block.t[m] += self.torque;
-            finite &= self.torque.iter().all(|v| v.is_finite());
+        debug_assert!(m < block.f.len());
+        let spare = spare.as_mut_ptr();
+        let f = std::hint::select_unpredictable(next, block.f.as_mut_ptr().wrapping_add(m), spare);
+        let t = std::hint::select_unpredictable(
+            next,
+            block.t.as_mut_ptr().wrapping_add(m),
+            spare.wrapping_add(1),
+        );
+        // SAFETY: `m` is in the block (`self.a` runs from its first particle to its last), and
+        // `spare` holds two vectors.
+        unsafe {
+            *f += self.force;
+            self.poison += self.force * 0.0;
+            if T::ACTIVE {
+                *t += self.torque;
+                self.poison += self.torque * 0.0;
+            }
         }
-        self.summary.finite &= finite;
-        self.force = Vec3::zeros();
-        self.torque = Vec3::zeros();
-        self.a += 1;
+        let zero = Vec3::zeros();
+        self.force = std::hint::select_unpredictable(next, zero, self.force);
+        self.torque = std::hint::select_unpredictable(next, zero, self.torque);
+        self.a = a;
     }
 }
 
@@ -285,9 +314,9 @@ fn block_pairs_avx512<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 
 /// The body of [`block_pairs`], inlined into the function compiled for the vector unit.
 ///
-/// Pairs that do not touch are settled as the list is read (their spring and mirror slot set
-/// to zero; nothing of theirs enters a sum), so the lanes hold touching pairs only, in list
-/// order. Each batch is gathered while the one before it is evaluated, so that the kernel's
+/// Every pair is settled as the list is read (its spring and mirror slot set to zero; a
+/// touching pair's are written again from its lane), and only touching pairs keep their lane,
+/// so the lanes hold touching pairs only, in list order; nothing of a pair apart enters a sum. Each batch is gathered while the one before it is evaluated, so that the kernel's
 /// vector loads do not wait on the gather's scalar stores (a load that spans several pending
 /// stores cannot be forwarded from them).
 #[inline(always)]
@@ -306,6 +335,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let mut reader = Reader {
         list,
         first: list.offsets()[block.lo] as usize,
+        lo: block.lo,
         entries: &list.entries()[list.offsets()[block.lo] as usize..list.offsets()[hi] as usize],
         next: 0,
         end: (list.offsets()[hi] - list.offsets()[block.lo]) as usize,
@@ -314,6 +344,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         prefetching,
         single: inp.table.n_materials() == 1,
         worst: 0.0,
+        spare: [Vec3::zeros(); 2],
     };
     let mut sets = [Inputs::default(); 2];
     if reader.single {
@@ -330,6 +361,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         a: block.lo,
         force: Vec3::zeros(),
         torque: Vec3::zeros(),
+        poison: Vec3::zeros(),
         summary: super::CLEAN,
     };
     reader.ahead::<T, PREDICTED>(inp, slots, block.lo);
@@ -341,9 +373,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             reader.gather::<T, PREDICTED>(inp, springs, slots, &mut sets[next], &mut pairs[next]);
         kernel::<N, T, PREDICTED>(&sets[now], inp, &mut o);
         for (l, &(q, a)) in pairs[now][..counts[now]].iter().enumerate() {
-            while sums.a < a {
-                sums.close::<T>(&mut block);
-            }
+            sums.switch::<T>(a, &mut block, &mut reader.spare);
             scatter::<T>(
                 &o,
                 l,
@@ -359,10 +389,9 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         }
         now = next;
     }
-    while sums.a < hi {
-        sums.close::<T>(&mut block);
-    }
+    sums.switch::<T>(hi, &mut block, &mut reader.spare);
     sums.summary.worst = sums.summary.worst.max(reader.worst);
+    sums.summary.finite = sums.poison == Vec3::zeros();
     sums.summary
 }
 
@@ -371,13 +400,15 @@ struct Reader<'l> {
     list: &'l NeighborList,
     /// Index in the list of the block's first pair.
     first: usize,
+    /// The block's first particle.
+    lo: usize,
     /// The block's pairs.
     entries: &'l [Entry],
     /// The block's next pair to read, and the number of its pairs.
     next: usize,
     end: usize,
-    /// The particle that owns the pair read last, and the end of its row (in the numbering of
-    /// `next`).
+    /// When prefetching, the particle whose row was reached last, and the end of that row (in
+    /// the numbering of `next`): the prefetch runs a few particles ahead of it.
     owner: usize,
     owner_end: usize,
     prefetching: bool,
@@ -385,6 +416,9 @@ struct Reader<'l> {
     single: bool,
     /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
     worst: f64,
+    /// Where what has no target goes: the mirror slot of a pair without one, and the sums of
+    /// a particle not yet finished (nothing reads it).
+    spare: [Vec3; 2],
 }
 
 impl Reader<'_> {
@@ -402,8 +436,8 @@ impl Reader<'_> {
     }
 
     /// Fills the lanes of `set` with the next touching pairs, noting in `pairs` each lane's
-    /// pair (its index in the block's springs) and owner; settles the pairs in between that do
-    /// not touch. Returns the number of lanes filled: fewer than [`LANES`] only at the end.
+    /// pair (its index in the block's springs) and owner; settles every pair read (those that
+    /// touch are written again by [`scatter`]). Returns the number of lanes filled: fewer than [`LANES`] only at the end.
     #[inline(always)]
     fn gather<T: TangentialLaw, const PREDICTED: bool>(
         &mut self,
@@ -418,22 +452,24 @@ impl Reader<'_> {
         while l < LANES && self.next < self.end {
             let q = self.next;
             self.next += 1;
-            while self.owner_end <= q {
-                self.owner += 1;
-                self.owner_end = offsets[self.owner + 1] as usize - self.first;
-                self.ahead::<T, PREDICTED>(inp, slots, self.owner);
+            if self.prefetching {
+                while self.owner_end <= q {
+                    self.owner += 1;
+                    self.owner_end = offsets[self.owner + 1] as usize - self.first;
+                    self.ahead::<T, PREDICTED>(inp, slots, self.owner);
+                }
             }
-            let (a, e) = (self.owner, at(self.entries, q));
+            let e = at(self.entries, q);
+            let a = self.lo + e.owner_in_block();
+            debug_assert!(
+                (offsets[a] as usize - self.first..offsets[a + 1] as usize - self.first)
+                    .contains(&q)
+            );
             let b = e.j as usize;
             let branch = branch(inp, a, e);
             let (ra, rb) = (at(inp.radius, a), at(inp.radius, b));
             let d2 = branch.norm_squared();
-            if !ContactGeometry::touches(d2, ra, rb) {
-                if let Some(overlap) = settle_apart::<T>(springs, q, e, d2, (ra, rb), slots) {
-                    self.worst = self.worst.max(relative_overlap(inp, a, b, overlap));
-                }
-                continue;
-            }
+            let touching = ContactGeometry::touches(d2, ra, rb);
             let k = kinematics::<T, PREDICTED>(inp, a, b, branch);
             set.branch.set(l, branch);
             set.d2[l] = d2;
@@ -443,6 +479,7 @@ impl Reader<'_> {
             if T::ACTIVE {
                 set.spin.set(l, k.spin);
                 set.spring.set(l, at(springs, q));
+                springs[q] = Vec3::zeros();
             }
             if PREDICTED {
                 set.damping_velocity.set(l, k.damping.0);
@@ -452,8 +489,17 @@ impl Reader<'_> {
                 let p = inp.table.get(at(inp.material, a), at(inp.material, b));
                 set.params.set(l, p);
             }
+            slots.write_or_spare(
+                e.slot,
+                self.spare.as_mut_ptr(),
+                Vec3::zeros(),
+                Vec3::zeros(),
+            );
+            let coincident = relative_overlap(inp, a, b, ra + rb);
+            let coincident = std::hint::select_unpredictable(d2 == 0.0, coincident, 0.0);
+            self.worst = self.worst.max(coincident);
             pairs[l] = (q, a);
-            l += 1;
+            l += touching as usize;
         }
         l
     }
@@ -486,5 +532,73 @@ fn scatter<T: TangentialLaw>(
     sums.force += force;
     if T::ACTIVE {
         sums.torque += o.torque_a.get(l);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::tangential::MindlinTangential;
+
+    /// Adds `pairs` (owner, force; the torque is half the force) as the lane pass does, to a
+    /// block of `n` particles starting at `lo`.
+    fn summed(lo: usize, n: usize, pairs: &[(usize, Vec3)]) -> (Vec<Vec3>, Vec<Vec3>, bool) {
+        let (mut f, mut t) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+        let mut block = Block {
+            lo,
+            f: &mut f,
+            t: &mut t,
+        };
+        let mut spare = [Vec3::zeros(); 2];
+        let mut sums = Sums {
+            a: lo,
+            force: Vec3::zeros(),
+            torque: Vec3::zeros(),
+            poison: Vec3::zeros(),
+            summary: crate::forces::CLEAN,
+        };
+        for &(a, force) in pairs {
+            sums.switch::<MindlinTangential>(a, &mut block, &mut spare);
+            sums.force += force;
+            sums.torque += force * 0.5;
+        }
+        sums.switch::<MindlinTangential>(lo + n, &mut block, &mut spare);
+        let finite = sums.poison == Vec3::zeros();
+        (f, t, finite)
+    }
+
+    #[test]
+    fn sums_reach_their_own_particle_in_order_and_flag_what_is_not_finite() {
+        let v = |x: f64| Vec3::new(x, -x, 0.5 * x);
+        // Particles 10..16; 11 and 15 have no pair, 16 is past the block's end.
+        let pairs = [
+            (10, v(0.1)),
+            (10, v(0.2)),
+            (10, v(0.7)),
+            (12, v(1e-17)),
+            (13, v(3.0)),
+            (13, v(-3.0)),
+            (13, v(1e-16)),
+            (14, v(5.0)),
+        ];
+        let (f, t, finite) = summed(10, 6, &pairs);
+        assert!(finite);
+        for (m, (fm, tm)) in f.iter().zip(&t).enumerate() {
+            let mut expected = Vec3::zeros();
+            for (_, force) in pairs.iter().filter(|p| p.0 == 10 + m) {
+                expected += force;
+            }
+            assert_eq!(*fm, expected, "force of particle {}", 10 + m);
+            assert_eq!(*tm, expected * 0.5, "torque of particle {}", 10 + m);
+        }
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let mut with_bad = pairs;
+            with_bad[5].1.y = bad;
+            assert!(!summed(10, 6, &with_bad).2, "{bad} passed as finite");
+        }
+        // A sum that overflows only at its last term.
+        let big = Vec3::new(f64::MAX, 0.0, 0.0);
+        assert!(!summed(0, 2, &[(1, big), (1, big)]).2);
+        assert!(summed(0, 2, &[(0, big), (1, big)]).2);
     }
 }

@@ -239,6 +239,26 @@ impl SlotWriter {
         }
     }
 
+    /// Writes the force (and, with a stride of 2, the torque) of the slot of an entry, or into
+    /// `spare` (room for `stride` vectors) when the entry has none ([`INTRA`]), without a branch.
+    #[inline(always)]
+    fn write_or_spare(self, slot: u32, spare: *mut Vec3, force: Vec3, torque: Vec3) {
+        let p = std::hint::select_unpredictable(
+            slot == INTRA,
+            spare,
+            self.ptr.wrapping_add(slot as usize * self.stride),
+        );
+        debug_assert!(slot == INTRA || (slot as usize) < self.slots);
+        // SAFETY: a slot of the list is in bounds (as in `write`) and exclusive to its entry;
+        // `spare` is the caller's own room for `stride` vectors.
+        unsafe {
+            p.write(force);
+            if self.stride == 2 {
+                p.add(1).write(torque);
+            }
+        }
+    }
+
     /// Prefetches the cache line of slot `at`.
     #[inline(always)]
     fn prefetch(self, at: usize) {
