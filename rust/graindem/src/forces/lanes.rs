@@ -9,12 +9,12 @@
 //! Each pair sees the same IEEE operations and every sum runs in the same order, so the bits
 //! are the same (`tests/lane_kernel_parity.rs`).
 //!
-//! Whether a pair touches, whether its partner lies in the block and where one particle's pairs
-//! end are data the branch predictor cannot learn, so the reader and the sums decide them
-//! without branches: every pair is written into the next lane and into the settled state of a
-//! pair apart (spring and mirror slot zero), and the lane is kept only if the pair touches; a
-//! pair's owner is read from its entry, not found by walking the rows; and the sums move on to
-//! the next particle by selecting where they are added (`docs/decisions.md`).
+//! Whether a pair touches and where one particle's pairs end are data the branch predictor
+//! cannot learn, so the reader and the sums decide them without branches: every pair is
+//! written into the next lane and into the settled state of a pair apart (spring and mirror
+//! slot zero, a pair without a slot writing into a spare), and the lane is kept only if the
+//! pair touches; a pair's owner is read from its entry, not found by walking the rows; and the
+//! sums move on to the next particle by selecting where they are added (`docs/decisions.md`).
 //!
 //! With the two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves,
 //! and the pass keeps to one by one. With AVX2 or AVX-512 the lanes serve frictionless pairs as
