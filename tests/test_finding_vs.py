@@ -59,15 +59,7 @@ def velocity(tmp_path_factory) -> dict[tuple[float, float], float]:
         assert row["target_converged"], row["target_reason"]
         assert abs(row["P"] - row["target_pressure"]) <= row["target_tolerance"] * \
             row["target_pressure"]
-        assert row["relaxed"], row
-        if not row["response_converged"]:
-            # Seen on an AVX2-only AMD EPYC host, where the engine before and after the
-            # branch-free lane reader prepares the same sample: GMRES stops at its product
-            # limit for the glass sample at mu = 0.5. Its V_s would not be trustworthy, so the
-            # findings are not checked on it; the solve itself is the defect to fix.
-            pytest.xfail(f"linear response did not converge for sample {row['sample']} "
-                         f"(mu = {row['mu']}, rubber fraction {row['rubber_fraction']}, "
-                         f"P = {row['target_pressure']:.3g} Pa)")
+        assert row["relaxed"] and row["response_converged"], row
     v = experiments.with_shear_wave_velocity(table, DENSITIES)
     return {(r["rubber_fraction"], r["target_pressure"]): r["Vs"]
             for r in v.iter_rows(named=True)}

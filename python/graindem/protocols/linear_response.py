@@ -55,7 +55,11 @@ class ElasticTensor:
         solver: 'cg' (symmetric H) or 'gmres' (tangential pre-forces make H non-symmetric).
         asymmetry: max |H − Hᵀ| / max |H|.
         iterations, residuals: matrix–vector products and final relative residual per solve.
-        converged: whether all six solves reached ``rtol``.
+        normal_residuals: |P Hᵀ r| / (‖H‖_F |r|) per solve, zero when the solution solves the
+            least-squares problem: the part of the load that remains then lies outside the range
+            of H (a floppy mode the rattler removal left, such as a frictional sphere with two
+            contacts turning about the line through them) and carries no stress.
+        converged: whether all six solves reached ``rtol`` in either residual.
         wall_time: seconds spent.
     """
 
@@ -76,6 +80,7 @@ class ElasticTensor:
     asymmetry: float
     iterations: np.ndarray
     residuals: np.ndarray
+    normal_residuals: np.ndarray
     converged: bool
     wall_time: float
 
@@ -126,6 +131,7 @@ def elastic_tensor(sim: Simulation, *, rtol: float = 1e-10, max_iter: int = 0) -
         asymmetry=r["asymmetry"],
         iterations=r["iterations"],
         residuals=r["residuals"],
+        normal_residuals=r["normal_residuals"],
         converged=r["converged"],
         wall_time=wall,
     )

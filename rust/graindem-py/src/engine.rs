@@ -379,6 +379,10 @@ impl Engine {
             "residuals",
             to_array1(py, r.solves.iter().map(|s| s.relative_residual).collect()),
         )?;
+        d.set_item(
+            "normal_residuals",
+            to_array1(py, r.solves.iter().map(|s| s.normal_residual).collect()),
+        )?;
         d.set_item("converged", r.solves.iter().all(|s| s.converged))?;
         Ok(d)
     }

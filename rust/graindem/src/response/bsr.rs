@@ -68,6 +68,27 @@ impl BlockMatrix {
             });
     }
 
+    /// Aᵀ, built from the blocks transposed (each block of Aᵀ comes from one block of A, so
+    /// nothing is summed).
+    pub fn transpose(&self) -> BlockMatrix {
+        let triplets = (0..self.n)
+            .flat_map(|r| {
+                (self.row_start[r]..self.row_start[r + 1])
+                    .map(move |k| (self.column[k], r as u32, self.block[k].transpose()))
+            })
+            .collect();
+        BlockMatrix::from_triplets(self.n, triplets)
+    }
+
+    /// ‖A‖_F = (Σ a_ij²)^½, summed in the order of the blocks.
+    pub fn frobenius_norm(&self) -> f64 {
+        self.block
+            .iter()
+            .map(|b| b.norm_squared())
+            .sum::<f64>()
+            .sqrt()
+    }
+
     /// The diagonal entries, three per node.
     pub fn diagonal(&self) -> Vec<Vec3> {
         (0..self.n)
@@ -124,5 +145,14 @@ mod tests {
         assert_eq!(y[1], Vec3::new(6.0, 4.0, 6.0));
         assert_eq!(m.diagonal()[1], Vec3::new(2.0, 2.0, 2.0));
         assert!(m.asymmetry() > 0.5);
+        // xᵀ (A y) = (Aᵀ x)ᵀ y, and ‖A‖_F² = 1·3 + (2a)ᵀ(2a) + 4·3 = 3 + 4·15 + 12.
+        let t = m.transpose();
+        let (mut ax, mut tx) = (vec![Vec3::zeros(); 2], vec![Vec3::zeros(); 2]);
+        let z = vec![Vec3::new(0.5, -1.0, 2.0), Vec3::new(3.0, 0.25, -1.5)];
+        m.apply(&z, &mut ax);
+        t.apply(&x, &mut tx);
+        let dot = |a: &[Vec3], b: &[Vec3]| a.iter().zip(b).map(|(a, b)| a.dot(b)).sum::<f64>();
+        assert_eq!(dot(&x, &ax), dot(&tx, &z));
+        assert_eq!(m.frobenius_norm(), 75f64.sqrt());
     }
 }

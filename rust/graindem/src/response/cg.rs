@@ -18,12 +18,7 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
     let mut r = g.clone();
     let g_norm = dot(&r, &r).sqrt();
     if g_norm == 0.0 {
-        let report = SolveReport {
-            iterations: 0,
-            relative_residual: 0.0,
-            converged: true,
-        };
-        return (q, report);
+        return (q, SolveReport::ZERO_LOAD);
     }
     let mut z = vec![Vec3::zeros(); n];
     sys.precondition(&r, &mut z);
@@ -53,13 +48,7 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
             .for_each(|(p, z)| *p = z + *p * beta);
     }
     sys.project(&mut q);
-    let relative_residual = sys.relative_residual(&g, &q);
-    let report = SolveReport {
-        iterations,
-        relative_residual,
-        // The recursive residual may drift from the true one; judge by the true one, with a
-        // little room for that drift.
-        converged: relative_residual <= 10.0 * rtol,
-    };
+    // The recursive residual may drift from the true one; the report judges by the true one.
+    let report = sys.report(&g, &q, rtol, iterations);
     (q, report)
 }

@@ -4,13 +4,30 @@
 //! (1/|l|) n f_tᵀ term) and the lever of a loaded spring about a turning normal are one-sided,
 //! so H ≠ Hᵀ and conjugate gradients do not apply. The rigid translations are still a null
 //! space on both sides (every contact pushes its particles with opposite forces), and are
-//! projected out as in [`super::system`].
+//! projected out as in [`super::system`]. At every restart the solve also stops when q solves
+//! the least-squares problem (`System::normal_residual`): the rest of the load lies outside the
+//! range of H, and further cycles would not reduce it.
 
 use crate::math::Vec3;
 use crate::response::system::{dot, SolveReport, System};
 
-/// Krylov vectors kept before a restart.
-const RESTART: usize = 80;
+/// Fewest Krylov vectors kept before a restart.
+const MIN_RESTART: usize = 80;
+
+/// Bytes the Krylov vectors of one cycle may take.
+const BASIS_BYTES: usize = 256 << 20;
+
+/// Krylov vectors kept before a restart for a system of `nodes` nodes: as many as there are
+/// unknowns (GMRES without restarts, which cannot stagnate) while they fit in [`BASIS_BYTES`],
+/// and never fewer than [`MIN_RESTART`]. With 80, the six solves of a glass packing of 256
+/// spheres at 0.2 MPa (μ = 0.5) stopped at relative residuals of 4e-7–4e-6 and made no progress
+/// from 50000 products to 800000 (restarted GMRES can stagnate completely), their moduli off by
+/// 0.1–0.2 %; kept whole, the solves converge to 1e-10 in 1000 products.
+fn restart_length(nodes: usize) -> usize {
+    let unknowns = 3 * nodes;
+    let fit = BASIS_BYTES / (unknowns * std::mem::size_of::<f64>()).max(1);
+    unknowns.min(fit).max(MIN_RESTART)
+}
 
 /// Solves H q = g to |g − H q| ≤ `rtol` |g| in at most `max_iter` products.
 pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<Vec3>, SolveReport) {
@@ -21,13 +38,14 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
     let mut q = vec![Vec3::zeros(); n];
     let mut iterations = 0;
     let mut scratch = vec![Vec3::zeros(); n];
+    let restart = restart_length(n);
     while g_norm > 0.0 && iterations < max_iter {
         // r = g − H q
         let mut r = vec![Vec3::zeros(); n];
         sys.apply(&q, &mut r);
         r.iter_mut().zip(g.iter()).for_each(|(r, g)| *r = g - *r);
         let beta = dot(&r, &r).sqrt();
-        if beta <= rtol * g_norm {
+        if beta <= rtol * g_norm || (iterations > 0 && sys.normal_residual(&r) <= rtol) {
             break;
         }
         let mut basis: Vec<Vec<Vec3>> = vec![r.iter().map(|v| v / beta).collect()];
@@ -35,7 +53,7 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
         let mut h: Vec<Vec<f64>> = Vec::new();
         let (mut cs, mut sn): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
         let mut rhs = vec![beta];
-        while basis.len() <= RESTART && iterations < max_iter {
+        while basis.len() <= restart && iterations < max_iter {
             let j = basis.len() - 1;
             sys.precondition(&basis[j], &mut scratch);
             let mut w = vec![Vec3::zeros(); n];
@@ -93,11 +111,9 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
         }
     }
     sys.project(&mut q);
-    let relative_residual = sys.relative_residual(&g, &q);
-    let report = SolveReport {
-        iterations,
-        relative_residual,
-        converged: relative_residual <= 10.0 * rtol,
-    };
+    if g_norm == 0.0 {
+        return (q, SolveReport::ZERO_LOAD);
+    }
+    let report = sys.report(&g, &q, rtol, iterations);
     (q, report)
 }
