@@ -251,12 +251,7 @@ impl SlotWriter {
         debug_assert!(slot == INTRA || (slot as usize) < self.slots);
         // SAFETY: a slot of the list is in bounds (as in `write`) and exclusive to its entry;
         // `spare` is the caller's own room for `stride` vectors.
-        unsafe {
-            p.write(force);
-            if self.stride == 2 {
-                p.add(1).write(torque);
-            }
-        }
+        unsafe { self.write_to(p, force, torque) }
     }
 
     /// Prefetches the cache line of slot `at`.
@@ -271,11 +266,18 @@ impl SlotWriter {
         debug_assert!(at < self.slots);
         // SAFETY: in bounds, since slots come from the neighbour list whose slot count is
         // `slots` (checked at the top of `pair_pass`); exclusive by the invariant on the type.
-        unsafe {
-            self.ptr.add(at * self.stride).write(force);
-            if self.stride == 2 {
-                self.ptr.add(at * 2 + 1).write(torque);
-            }
+        unsafe { self.write_to(self.ptr.add(at * self.stride), force, torque) }
+    }
+
+    /// Writes the force (and, with a stride of 2, the torque) at `p`.
+    ///
+    /// # Safety
+    /// `p` must have room for `stride` vectors that no one else reads or writes meanwhile.
+    #[inline(always)]
+    unsafe fn write_to(self, p: *mut Vec3, force: Vec3, torque: Vec3) {
+        p.write(force);
+        if self.stride == 2 {
+            p.add(1).write(torque);
         }
     }
 }

@@ -40,10 +40,7 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
     let mut scratch = vec![Vec3::zeros(); n];
     let restart = restart_length(n);
     while g_norm > 0.0 && iterations < max_iter {
-        // r = g − H q
-        let mut r = vec![Vec3::zeros(); n];
-        sys.apply(&q, &mut r);
-        r.iter_mut().zip(g.iter()).for_each(|(r, g)| *r = g - *r);
+        let r = sys.residual(&g, &q);
         let beta = dot(&r, &r).sqrt();
         if beta <= rtol * g_norm || (iterations > 0 && sys.normal_residual(&r) <= rtol) {
             break;

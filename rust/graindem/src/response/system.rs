@@ -85,11 +85,6 @@ impl<'a> System<'a> {
         self.matrix.nodes()
     }
 
-    /// ‖H‖_F.
-    pub fn norm(&self) -> f64 {
-        self.norm
-    }
-
     /// Removes the mean translation.
     pub fn project(&self, x: &mut [Vec3]) {
         let t = self.translations;
