@@ -51,9 +51,10 @@ def velocity(tmp_path_factory) -> Velocities:
     """V_s [m/s] by (rubber fraction, target P [Pa]) of the states whose search reached the
     target, each checked to be at it, relaxed, with a converged response; and, by the same key,
     why the search stopped short for the others. A search that stops short says so and leaves
-    its state off target; on one AVX2-only host the 40 % sample at 0.2 MPa did (60 trials, most
-    of them jammed states FIRE did not relax in 40000 iterations, z = 3.86), and the findings
-    that need that state are then not checked."""
+    its state off target, and the findings that need that state are then not checked. On one
+    AVX2-only host the 40 % sample at 0.2 MPa did so (60 trials, most of them jammed states FIRE
+    did not relax in 40000 iterations) until the search started over past such states
+    (``target_pressure.UNRELAXED_RUN``); it now meets the target there after two restarts."""
     quick = Study.load(STUDY).with_quick()
     study = dataclasses.replace(quick, sweep=dataclasses.replace(quick.sweep,
                                                                  pressure=(LOW, HIGH)))

@@ -10,16 +10,19 @@ by ``_packings.packing``), and frictional Hertz glass and glass–rubber (Tables
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from _packings import packing
 
+from graindem.protocols import target_pressure
 from graindem.protocols.base import restore
 from graindem.protocols.fire import minimize, residual
 from graindem.protocols.target_pressure import (
     STALL_FRACTION,
+    UNRELAXED_RUN,
     _Log,
     _Search,
     _Settings,
@@ -167,3 +170,58 @@ def test_bad_input_names_the_field():
     with pytest.raises(ConfigError, match=r"^Relaxation.pressure_path: "):
         Relaxation(pressure_path="sideways")
 
+
+
+def test_unrelaxed_trials_in_a_row_are_counted():
+    """The count behind a restart (module doc, "Restarts"): a jammed trial FIRE left unrelaxed
+    adds one, on either side of P_c; a relaxed trial, or an unjammed one, resets it."""
+    sim = packing(64, 3, fraction_max=0.7)
+    cfg = _Settings(ftol=FTOL, max_steps=1, max_trials=60, max_strain=0.02, first_strain=1e-3,
+                    max_volume_fraction=0.9, unjammed_pressure=1e3)
+    search = _Search(sim, _Log(rows=[]), "search", 1e5, "loading", (9.9e4, 1.01e5), 1e-9, cfg,
+                     unrelaxed_limit=UNRELAXED_RUN)
+    x = iter(np.linspace(-0.6, -0.5, 20))
+
+    def trial(pressure: float, relaxed: bool) -> int:
+        search.take(_Trial(x=next(x), pressure=pressure, relaxed=relaxed,
+                           unjammed=pressure < 1e3, state={}))
+        return search.unrelaxed
+
+    assert trial(5e4, True) == 0
+    assert [trial(8e4, False), trial(2e5, False), trial(7e4, False)] == [1, 2, 3]
+    assert trial(6e4, True) == 0
+    assert trial(8e4, False) == 1
+    assert trial(1e2, False) == 0                # unjammed: a parent, not a stuck trial
+
+
+def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch):
+    """A range of ν in which FIRE relaxes nothing (made here by reporting every relaxation in
+    0.0001 < ln(ν/ν₀) < 0.017 of a frictionless packing as unconverged) stops a search from
+    ν₀ after UNRELAXED_RUN trials in it (its first trial, a Newton step, lands at 0.016); it
+    starts over with a jump of max_strain = 0.02 past the range and meets the target beyond
+    it, at ln(ν*/ν₀) ≈ 0.022."""
+    sim = packing(64, 3, fraction_max=0.7, ftol=FTOL)
+    start = sim._engine.export_state()
+    x0 = math.log(sim.volume_fraction())
+    sim.deform_box_to(np.asarray(sim.box) * math.exp(-0.022 / 3))
+    minimize(sim, ftol=FTOL, max_steps=100_000)
+    target = sim.pressure()
+    sim._engine.import_state(start)
+    real = target_pressure.relax
+
+    def relax_outside_the_range(sim, *args):
+        fire, cap, steps = real(sim, *args)
+        if 1e-4 < math.log(sim.volume_fraction()) - x0 < 0.017:
+            fire = dataclasses.replace(fire, converged=False)
+        return fire, cap, steps
+
+    monkeypatch.setattr(target_pressure, "relax", relax_outside_the_range)
+    result = reach_pressure(sim, target, ftol=FTOL, max_steps=100_000)
+    _assert_static_at(sim, result, target)
+    kinds = result.history["kind"].to_list()
+    assert result.restarts == 1 and kinds.count("restart") == 1
+    assert result.history["outcome"][:kinds.index("restart")].to_list()[-UNRELAXED_RUN:] == \
+        ["unrelaxed"] * UNRELAXED_RUN
+    restart = result.history.row(kinds.index("restart"), named=True)
+    assert restart["volume_fraction"] == pytest.approx(math.exp(x0 + 0.02), rel=1e-9)
+    assert restart["outcome"] == "parent"

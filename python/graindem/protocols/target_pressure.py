@@ -21,8 +21,9 @@ fail (its bracket narrowing below 1e-4 in ln ν, or two parents in a row found i
 bracket coming less than 10 % nearer in g: P jumps across the window), by jumps of
 ``max_strain`` against the path until a state fit to be a parent is reached. So the state
 returned was reached from the given one by relaxed jumps against the path, then a monotone
-sequence of relaxed jumps along it: a quasi-static loading (as an oedometer test loads its
-sample) or unloading (the decompression branch on which the thesis probes, §5.3.1).
+sequence of relaxed jumps along it (unless the search restarted, below): a quasi-static
+loading (as an oedometer test loads its sample) or unloading (the decompression branch on
+which the thesis probes, §5.3.1).
 
 The two paths differ where it matters, for a frictional packing near jamming: unloaded in small
 relaxed steps, a packing of N = 256 frictional glass spheres (μ = 0.5, Hertz) keeps
@@ -48,12 +49,23 @@ modulus B_aff = (1/9) Σ_ab K_ab = dP/d ln ν of the contact network
 so the step falls short and stays on the parent's side; from an unjammed parent, steps of
 ``first_strain`` doubling each time. No jump exceeds ``max_strain`` in ln ν.
 
+**Restarts.** Near jamming a frictional packing can pass through a range of ν in which
+FIRE relaxes nothing within ``max_steps``: barely jammed clusters, contacts opening and
+closing. Trials there bound the search towards its parent, which then creeps by steps of
+1e-6 in ln ν, each new parent only the old one again (:data:`UNRELAXED_RUN`). After
+:data:`UNRELAXED_RUN` jammed, unrelaxed trials in a row the search starts over, as often as
+``max_trials`` allows: a jump of ``max_strain`` along the path from its parent (past the
+range, usually beyond P*), then the approach if that lands beyond, then a new search. The
+state returned was then reached by a small cycle more (loaded to about twice P*, unloaded
+to 0.7 P*, loaded to P* for the loading path); the history shows it ('restart' rows), and
+``restarts`` counts them.
+
 **Ends.** Converged when the tolerance is met. Unconverged when the bracket narrows below a
 width of 1e-9 in ln ν (P jumps across P* there, or FIRE does not relax the states beyond within
-``max_steps``), after ``max_trials`` trials (approach included), or when a compression would
-pass ``max_volume_fraction``; the simulation is then left in the relaxed trial nearest to P*
-and the result says so (``converged``, ``reason``). A state off target is never returned as if
-it were at it.
+``max_steps``), after ``max_trials`` trials (approach and restarts included), or when a
+compression would pass ``max_volume_fraction``; the simulation is then left in the relaxed
+trial nearest to P* and the result says so (``converged``, ``reason``). A state off target is
+never returned as if it were at it.
 
 **Friction.** Tangential springs carry the history. On a box jump the engine loads every
 sticking spring by the tangential part of its contact's affine relative displacement,
@@ -135,6 +147,17 @@ APPROACH_STALLS = 2
 that keep more than :data:`STALL_FRACTION` of the last parent's |g|: the parent creeps towards
 a point where P jumps across the window."""
 
+UNRELAXED_RUN = 3
+"""The search starts over (module doc, "Restarts") after this many trials in a row that are
+jammed and that FIRE did not relax. Loaded from 176 kPa towards 0.2 MPa, a frictional
+glass–rubber packing (N = 256, 40 % rubber, μ = 0.5, Hertz) made 43 such trials out of 48
+between ν = 0.603128 and 0.605, two of them within 1 % of P*, and found no relaxed state
+nearer than 176 kPa before its 60 trials were used: one of them, continued, had not reached
+the criterion 1e-9 after 4e5 FIRE iterations (criteria of 3e-6 to 4e-5, contacts opening and
+closing, the largest unbalanced force on a glass sphere held by four contacts at 2e-3 of the
+mean contact force). Restarting after three in a row, the search met 0.2 MPa at the second
+restart, in 35 trials."""
+
 STALL_FRACTION = 0.9
 """See :data:`APPROACH_STALLS`. A parent found by a free step (no bracket) breaks the row. Not
 lower: approaching 0.14 MPa from above, frictional glass (N = 256, μ = 0.5, Hertz) found two
@@ -161,14 +184,16 @@ class TargetPressureResult:
         path: 'loading' or 'unloading'.
         trials: relaxations done (the first one, of the given state, and the approach's
             included).
+        restarts: times the search started over (module doc, "Restarts").
         relaxation_steps: FIRE iterations over all trials.
         reason: why the search stopped ('tolerance met', or what went wrong).
         wall_time: seconds spent.
         history: one row per trial: trial, stage ('approach' or 'search'), kind ('start',
-            'compress', 'decompress'), volume_fraction, pressure [Pa], relaxed, fire_steps,
-            step_cap (Δt_max/Δt), outcome in that stage ('accepted', 'parent', 'beyond',
-            'unrelaxed' — jammed, on the parent's side, FIRE unconverged —, 'passed' — beyond
-            the target before any parent).
+            'compress', 'decompress', 'restart' — the jump a restart begins with),
+            volume_fraction, pressure [Pa], relaxed, fire_steps, step_cap (Δt_max/Δt),
+            outcome in that stage ('accepted', 'parent', 'beyond', 'unrelaxed' — jammed, on
+            the parent's side, FIRE unconverged —, 'passed' — beyond the target before any
+            parent).
     """
 
     converged: bool
@@ -182,6 +207,7 @@ class TargetPressureResult:
     ftol: float
     path: str
     trials: int
+    restarts: int
     relaxation_steps: int
     reason: str
     wall_time: float
@@ -196,6 +222,7 @@ class TargetPressureResult:
             "target_tolerance": self.tolerance,
             "target_path": self.path,
             "target_trials": self.trials,
+            "target_restarts": self.restarts,
             "target_relaxation_steps": self.relaxation_steps,
             "target_reason": self.reason,
         }
@@ -306,6 +333,18 @@ class _Settings:
     unjammed_pressure: float
 
 
+@dataclass(frozen=True)
+class _End:
+    """How a search's run ended: whether it met the target, why it stopped, the trial left in
+    the simulation, and whether it stopped stuck (:data:`UNRELAXED_RUN`), which a restart may
+    cure."""
+
+    converged: bool
+    reason: str
+    trial: _Trial
+    stuck: bool = False
+
+
 @dataclass
 class _Log:
     rows: list[dict]
@@ -322,9 +361,10 @@ class _Search:
 
     def __init__(self, sim: Simulation, log: _Log, stage: str, target: float, path: str,
                  window: tuple[float, float], resolution: float, settings: _Settings,
-                 stall_limit: int | None = None) -> None:
+                 stall_limit: int | None = None, unrelaxed_limit: int | None = None) -> None:
         self.sim, self.log, self.stage, self.cfg = sim, log, stage, settings
         self.resolution, self.stall_limit, self.stalls = resolution, stall_limit, 0
+        self.unrelaxed_limit, self.unrelaxed = unrelaxed_limit, 0
         self.target, self.a = target, LAW_EXPONENT[sim.law]
         self.path, self.d = path, 1.0 if path == "loading" else -1.0
         self.window = window
@@ -379,6 +419,10 @@ class _Search:
                               "volume_fraction": math.exp(t.x), "pressure": t.pressure,
                               "relaxed": t.relaxed, "fire_steps": fire_steps,
                               "step_cap": cap, "outcome": outcome})
+        self.consider(t)
+
+    def consider(self, t: _Trial) -> None:
+        """Keeps ``t`` as the state to leave on a stop if it is relaxed and nearer P_c."""
         if t.relaxed and (self.best is None or self.error(t) < self.error(self.best)):
             self.best = t
 
@@ -395,7 +439,9 @@ class _Search:
     def take(self, t: _Trial) -> None:
         """Files a trial of the search: as the new parent (a bound made from the old one does
         not bound the trials of the new one on a path-dependent P(ν), and is forgotten), or,
-        beyond P_c or unrelaxed, as the bound if nearer the parent than the last."""
+        beyond P_c or unrelaxed, as the bound if nearer the parent than the last. Counts the
+        trials in a row that are jammed and unrelaxed."""
+        self.unrelaxed = self.unrelaxed + 1 if not (t.relaxed or t.unjammed) else 0
         if self.parent_like(t):
             # found inside a bracket: did it get much nearer? (a free step resets the count)
             slow = self.beyond is not None and \
@@ -454,21 +500,21 @@ class _Search:
 
     # -- the search
 
-    def jump(self, x: float) -> _Trial | str:
-        """The trial at ln ν = x, or why none can be made."""
+    def jump(self, x: float, kind: str | None = None) -> _Trial | str:
+        """The trial at ln ν = x (recorded as ``kind`` if given, else as 'compress' or
+        'decompress'), or why none can be made."""
         if len(self.log.rows) >= self.cfg.max_trials:
             return f"{self.cfg.max_trials} trials used"
         if math.exp(x) > self.cfg.max_volume_fraction:
             return (f"a compression to ν = {math.exp(x):.4g} would pass max_volume_fraction = "
                     f"{self.cfg.max_volume_fraction:g}")
-        kind, cap = self.jump_to(x)
-        return self.relax(kind, cap)
+        direction, cap = self.jump_to(x)
+        return self.relax(kind or direction, cap)
 
-    def run(self, t: _Trial) -> tuple[bool, str, _Trial]:
-        """Searches from trial ``t`` (the current state): (converged, why it stopped, the
-        trial left in the simulation — unconverged, the relaxed one nearest to P_c)."""
-        if t.relaxed:
-            self.best = t
+    def run(self, t: _Trial) -> _End:
+        """Searches from trial ``t`` (the current state); unconverged, it leaves the relaxed
+        trial nearest to P_c in the simulation."""
+        self.consider(t)
         out: _Trial | str = t
         # 1. against the path until on the parent's side of P_c
         while not self.met(out) and not self.parent_like(out):
@@ -491,16 +537,43 @@ class _Search:
             if self.stall_limit is not None and self.stalls >= self.stall_limit:
                 return self.stop(f"{self.stalls} parents in a row found inside a bracket came "
                                  f"less than {1 - STALL_FRACTION:.0%} nearer", t)
+            if self.unrelaxed_limit is not None and self.unrelaxed >= self.unrelaxed_limit:
+                return self.stop(f"{self.unrelaxed} trials in a row were jammed states FIRE "
+                                 f"did not relax within {self.cfg.max_steps} iterations", t,
+                                 stuck=True)
             out = self.jump(self.next_x())
             if isinstance(out, str):
                 return self.stop(out, t)
             t = out
-        return True, "tolerance met", t
+        return _End(True, "tolerance met", t)
 
-    def stop(self, reason: str, last: _Trial) -> tuple[bool, str, _Trial]:
+    def stop(self, reason: str, last: _Trial, stuck: bool = False) -> _End:
         final = self.best or last
         self.sim._engine.import_state(final.state)
-        return False, reason, final
+        return _End(False, reason, final, stuck)
+
+    def start_over(self) -> tuple[_Search, _Trial | str]:
+        """A new search for the same P_c and a first trial for it: a jump of ``max_strain``
+        along the path from the last parent (module doc, "Restarts"), or why none can be
+        made. The new search keeps this one's nearest relaxed trial as its fallback."""
+        parent = self.parents[-1]
+        self.sim._engine.import_state(parent.state)
+        fresh = _Search(self.sim, self.log, self.stage, self.target, self.path, self.window,
+                        self.resolution, self.cfg, self.stall_limit, self.unrelaxed_limit)
+        fresh.best = self.best
+        return fresh, fresh.jump(parent.x + self.d * self.cfg.max_strain, kind="restart")
+
+
+def _approach(sim: Simulation, log: _Log, target: float, path: str,
+              cfg: _Settings) -> _Search:
+    """The search for a relaxed state within a factor 10 of P* on the parent's side, against
+    ``path`` (module doc)."""
+    if path == "loading":
+        aim, window = APPROACH_AIM * target, (target / APPROACH_FACTOR, target)
+    else:
+        aim, window = target / APPROACH_AIM, (target, target * APPROACH_FACTOR)
+    return _Search(sim, log, "approach", aim, PATHS[1 - PATHS.index(path)], window,
+                   APPROACH_RESOLUTION, cfg, stall_limit=APPROACH_STALLS)
 
 
 def reach_pressure(sim: Simulation, pressure: float, *, path: str = "loading",
@@ -542,22 +615,27 @@ def reach_pressure(sim: Simulation, pressure: float, *, path: str = "loading",
     start = time.perf_counter()
     log = _Log(rows=[])
     window = (target * (1.0 - tolerance), target * (1.0 + tolerance))
-    search = _Search(sim, log, "search", target, path, window, BRACKET_RESOLUTION, cfg)
-    t = search.relax("start")
-    if not search.met(t) and not search.parent_like(t):
-        # the approach: a relaxed state on the parent's side within a factor 10 of P*
-        if path == "loading":
-            aim, window = APPROACH_AIM * target, (target / APPROACH_FACTOR, target)
-        else:
-            aim, window = target / APPROACH_AIM, (target, target * APPROACH_FACTOR)
-        approach = _Search(sim, log, "approach", aim, PATHS[1 - PATHS.index(path)], window,
-                           APPROACH_RESOLUTION, cfg, stall_limit=APPROACH_STALLS)
-        _, _, t = approach.run(t)
-    converged, reason, final = search.run(t)
+    search = _Search(sim, log, "search", target, path, window, BRACKET_RESOLUTION, cfg,
+                     unrelaxed_limit=UNRELAXED_RUN)
+    t: _Trial | str = search.relax("start")
+    restarts = 0
+    while True:
+        if not search.met(t) and not search.parent_like(t):
+            t = _approach(sim, log, target, path, cfg).run(t).trial
+        end = search.run(t)
+        if not end.stuck:
+            break
+        restarts += 1
+        search, t = search.start_over()
+        if isinstance(t, str):
+            end = search.stop(f"{end.reason}; no restart: {t}", end.trial)
+            break
     r = residual(sim)
+    final = end.trial
     return TargetPressureResult(
-        converged=converged, target=target, pressure=final.pressure,
+        converged=end.converged, target=target, pressure=final.pressure,
         error=search.error(final), tolerance=tolerance, volume_fraction=math.exp(final.x),
         relaxed=final.relaxed, criterion=r["criterion"], ftol=cfg.ftol, path=path,
-        trials=len(log.rows), relaxation_steps=log.steps, reason=reason,
-        wall_time=time.perf_counter() - start, history=pl.DataFrame(log.rows))
+        trials=len(log.rows), restarts=restarts, relaxation_steps=log.steps,
+        reason=end.reason, wall_time=time.perf_counter() - start,
+        history=pl.DataFrame(log.rows))

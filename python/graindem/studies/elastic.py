@@ -18,8 +18,8 @@ For a :class:`~graindem.studies.samples.Sample`:
    loading, as an oedometer test loads its sample; 'unloading' takes them in falling order from
    ν_max. Every row keeps the outcome (``target_converged``, ``target_reached_pressure``,
    ``target_error``, ``target_tolerance``, ``target_path``, ``target_trials``,
-   ``target_relaxation_steps``, ``target_reason``); a target not met leaves the nearest
-   relaxed state, probed and marked unconverged;
+   ``target_restarts``, ``target_relaxation_steps``, ``target_reason``); a target not met
+   leaves the nearest relaxed state, probed and marked unconverged;
 3. the probe of each snapshot, one row per state with the state's measurement (ν, P, F_v, C, …)
    and the moduli B (eq. 5.11) and G (eq. 5.12): by strain increments of both signs
    (:func:`graindem.protocols.probe.probe`, method 'dynamic'), or, method 'linear_response',
