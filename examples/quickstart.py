@@ -18,8 +18,8 @@ overlap by about half their radius, beyond the default overlap guard (0.5 of the
 radius), so the study raises ``contact.max_overlap_fraction`` to 0.8; the linear law has no
 geometric limit on the overlap, and the guard only catches runaway steps.
 
-Measured run time: 47 s wall time on 2 cores shared with other jobs (two worker processes, one
-sample each; the μ = 0.5 sample takes about twice as long as μ = 0).
+Measured run time: 19 s wall time on 2 idle cores, 47 s on cores shared with other jobs (two
+worker processes, one sample each).
 """
 
 from __future__ import annotations
@@ -42,10 +42,13 @@ COLUMNS = ("friction", "volume_fraction", "pressure_star", "coordination", "fabr
 
 
 def quickstart_study(particles: int = 256, phase_steps: int = 4000,
-                     relaxation_steps: int = 50_000) -> Study:
+                     relaxation_steps: int = 100_000) -> Study:
     """The quickstart's study: N = ``particles``; the two compressions and the decompression
     take ``phase_steps`` steps, randomisation and relaxation half as many; each relaxation of
-    the probe stops after ``relaxation_steps`` steps at the latest."""
+    the probe stops after ``relaxation_steps`` steps at the latest. With 50000 the μ = 0.5
+    sample at ν = 0.68 as one host prepares it was left unrelaxed (139500 steps over its six
+    relaxations); with 100000 it is relaxed in 148000, and B and G differ in the ninth
+    digit."""
     short = max(1, phase_steps // 2)
     return Study(
         name="quickstart",
