@@ -171,7 +171,6 @@ def test_bad_input_names_the_field():
         Relaxation(pressure_path="sideways")
 
 
-
 def test_unrelaxed_trials_in_a_row_are_counted():
     """The count behind a restart (module doc, "Restarts"): a jammed trial FIRE left unrelaxed
     adds one, on either side of P_c; a relaxed trial, or an unjammed one, resets it."""
@@ -194,6 +193,31 @@ def test_unrelaxed_trials_in_a_row_are_counted():
     assert trial(1e2, False) == 0                # unjammed: a parent, not a stuck trial
 
 
+def _unrelaxable_range(monkeypatch, sim, lo: float, hi: float) -> None:
+    """Makes every relaxation of ``sim`` that ends at lo < ln(ν/ν₀) < hi, with ν₀ its current
+    volume fraction, report itself unconverged."""
+    x0 = math.log(sim.volume_fraction())
+    real = target_pressure.relax
+
+    def relax_outside_the_range(sim, *args):
+        fire, cap, steps = real(sim, *args)
+        if lo < math.log(sim.volume_fraction()) - x0 < hi:
+            fire = dataclasses.replace(fire, converged=False)
+        return fire, cap, steps
+
+    monkeypatch.setattr(target_pressure, "relax", relax_outside_the_range)
+
+
+def _pressure_after_compression(sim, strain: float) -> float:
+    """P of ``sim`` compressed by ``strain`` in ln ν and relaxed; ``sim`` is left as it was."""
+    start = sim._engine.export_state()
+    sim.deform_box_to(np.asarray(sim.box) * math.exp(-strain / 3))
+    minimize(sim, ftol=FTOL, max_steps=100_000)
+    p = sim.pressure()
+    sim._engine.import_state(start)
+    return p
+
+
 def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch):
     """A range of ν in which FIRE relaxes nothing (made here by reporting every relaxation in
     0.0001 < ln(ν/ν₀) < 0.017 of a frictionless packing as unconverged) stops a search from
@@ -201,21 +225,9 @@ def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch):
     starts over with a jump of max_strain = 0.02 past the range and meets the target beyond
     it, at ln(ν*/ν₀) ≈ 0.022."""
     sim = packing(64, 3, fraction_max=0.7, ftol=FTOL)
-    start = sim._engine.export_state()
     x0 = math.log(sim.volume_fraction())
-    sim.deform_box_to(np.asarray(sim.box) * math.exp(-0.022 / 3))
-    minimize(sim, ftol=FTOL, max_steps=100_000)
-    target = sim.pressure()
-    sim._engine.import_state(start)
-    real = target_pressure.relax
-
-    def relax_outside_the_range(sim, *args):
-        fire, cap, steps = real(sim, *args)
-        if 1e-4 < math.log(sim.volume_fraction()) - x0 < 0.017:
-            fire = dataclasses.replace(fire, converged=False)
-        return fire, cap, steps
-
-    monkeypatch.setattr(target_pressure, "relax", relax_outside_the_range)
+    target = _pressure_after_compression(sim, 0.022)
+    _unrelaxable_range(monkeypatch, sim, 1e-4, 0.017)
     result = reach_pressure(sim, target, ftol=FTOL, max_steps=100_000)
     _assert_static_at(sim, result, target)
     kinds = result.history["kind"].to_list()
@@ -225,3 +237,21 @@ def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch):
     restart = result.history.row(kinds.index("restart"), named=True)
     assert restart["volume_fraction"] == pytest.approx(math.exp(x0 + 0.02), rel=1e-9)
     assert restart["outcome"] == "parent"
+
+
+def test_a_stuck_search_that_cannot_restart_reports_it(monkeypatch):
+    """The same search with max_volume_fraction below the restart's jump: unconverged, the
+    reason names both causes, no restart is counted, and the state left is the relaxed start,
+    the nearest relaxed trial to P*."""
+    sim = packing(64, 3, fraction_max=0.7, ftol=FTOL)
+    start = sim.pressure()
+    target = _pressure_after_compression(sim, 0.022)
+    _unrelaxable_range(monkeypatch, sim, 1e-4, 0.017)
+    nu_max = sim.volume_fraction() * math.exp(0.018)
+    result = reach_pressure(sim, target, ftol=FTOL, max_steps=100_000,
+                            max_volume_fraction=nu_max)
+    assert not result.converged and result.restarts == 0
+    assert result.reason.startswith(f"{UNRELAXED_RUN} trials in a row were jammed states")
+    assert "no restart: a compression to" in result.reason
+    assert sim.pressure() == pytest.approx(start, rel=1e-12) == result.pressure
+    assert result.relaxed and residual(sim)["criterion"] < FTOL

@@ -625,11 +625,11 @@ def reach_pressure(sim: Simulation, pressure: float, *, path: str = "loading",
         end = search.run(t)
         if not end.stuck:
             break
-        restarts += 1
         search, t = search.start_over()
         if isinstance(t, str):
             end = search.stop(f"{end.reason}; no restart: {t}", end.trial)
             break
+        restarts += 1
     r = residual(sim)
     final = end.trial
     return TargetPressureResult(
