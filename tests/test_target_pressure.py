@@ -209,7 +209,8 @@ def _unrelaxable_range(monkeypatch, sim, lo: float, hi: float) -> None:
 
 
 def _pressure_after_compression(sim, strain: float) -> float:
-    """P of ``sim`` compressed by ``strain`` in ln ν and relaxed; ``sim`` is left as it was."""
+    """P of ``sim`` compressed by ``strain`` in ln ν (decompressed if negative) and relaxed;
+    ``sim`` is left as it was."""
     start = sim._engine.export_state()
     sim.deform_box_to(np.asarray(sim.box) * math.exp(-strain / 3))
     minimize(sim, ftol=FTOL, max_steps=100_000)
@@ -218,24 +219,25 @@ def _pressure_after_compression(sim, strain: float) -> float:
     return p
 
 
-def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch):
+@pytest.mark.parametrize(("path", "d"), [("loading", 1.0), ("unloading", -1.0)])
+def test_a_search_stuck_in_unrelaxed_states_starts_over_past_them(monkeypatch, path, d):
     """A range of ν in which FIRE relaxes nothing (made here by reporting every relaxation in
-    0.0001 < ln(ν/ν₀) < 0.017 of a frictionless packing as unconverged) stops a search from
-    ν₀ after UNRELAXED_RUN trials in it (its first trial, a Newton step, lands at 0.016); it
-    starts over with a jump of max_strain = 0.02 past the range and meets the target beyond
-    it, at ln(ν*/ν₀) ≈ 0.022."""
+    0.0001 < d ln(ν/ν₀) < 0.017 of a frictionless packing as unconverged; d = +1 loading, −1
+    unloading) stops a search from ν₀ after UNRELAXED_RUN trials in it (its first trial, a
+    Newton step, lands at about 0.016); it starts over with a jump of max_strain = 0.02 past
+    the range and meets the target beyond it, at d ln(ν*/ν₀) = 0.022."""
     sim = packing(64, 3, fraction_max=0.7, ftol=FTOL)
     x0 = math.log(sim.volume_fraction())
-    target = _pressure_after_compression(sim, 0.022)
-    _unrelaxable_range(monkeypatch, sim, 1e-4, 0.017)
-    result = reach_pressure(sim, target, ftol=FTOL, max_steps=100_000)
+    target = _pressure_after_compression(sim, 0.022 * d)
+    _unrelaxable_range(monkeypatch, sim, *sorted((1e-4 * d, 0.017 * d)))
+    result = reach_pressure(sim, target, path=path, ftol=FTOL, max_steps=100_000)
     _assert_static_at(sim, result, target)
     kinds = result.history["kind"].to_list()
     assert result.restarts == 1 and kinds.count("restart") == 1
     assert result.history["outcome"][:kinds.index("restart")].to_list()[-UNRELAXED_RUN:] == \
         ["unrelaxed"] * UNRELAXED_RUN
     restart = result.history.row(kinds.index("restart"), named=True)
-    assert restart["volume_fraction"] == pytest.approx(math.exp(x0 + 0.02), rel=1e-9)
+    assert restart["volume_fraction"] == pytest.approx(math.exp(x0 + 0.02 * d), rel=1e-9)
     assert restart["outcome"] == "parent"
 
 
