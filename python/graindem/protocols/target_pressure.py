@@ -56,9 +56,10 @@ closing. Trials there bound the search towards its parent, which then creeps by 
 :data:`UNRELAXED_RUN` jammed, unrelaxed trials in a row the search starts over, as often as
 ``max_trials`` allows: a jump of ``max_strain`` along the path from its parent (past the
 range, usually beyond P*), then the approach if that lands beyond, then a new search. The
-state returned was then reached by a small cycle more (loaded to about twice P*, unloaded
-to 0.7 P*, loaded to P* for the loading path); the history shows it ('restart' rows), and
-``restarts`` counts them.
+state returned was then reached by one small cycle more: for the loading path, loaded past
+P* (to 1.8–2.0 P* in the case of :data:`UNRELAXED_RUN`), unloaded into the approach's window
+below P*, loaded to P*. The history shows it ('restart' rows), and ``restarts`` counts the
+restarts.
 
 **Ends.** Converged when the tolerance is met. Unconverged when the bracket narrows below a
 width of 1e-9 in ln ν (P jumps across P* there, or FIRE does not relax the states beyond within
