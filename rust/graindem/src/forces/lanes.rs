@@ -316,7 +316,8 @@ fn block_pairs_avx512<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 ///
 /// Every pair is settled as the list is read (its spring and mirror slot set to zero; a
 /// touching pair's are written again from its lane), and only touching pairs keep their lane,
-/// so the lanes hold touching pairs only, in list order; nothing of a pair apart enters a sum. Each batch is gathered while the one before it is evaluated, so that the kernel's
+/// so the lanes hold touching pairs only, in list order; nothing of a pair apart enters a sum.
+/// Each batch is gathered while the one before it is evaluated, so that the kernel's
 /// vector loads do not wait on the gather's scalar stores (a load that spans several pending
 /// stores cannot be forwarded from them).
 #[inline(always)]
@@ -437,7 +438,8 @@ impl Reader<'_> {
 
     /// Fills the lanes of `set` with the next touching pairs, noting in `pairs` each lane's
     /// pair (its index in the block's springs) and owner; settles every pair read (those that
-    /// touch are written again by [`scatter`]). Returns the number of lanes filled: fewer than [`LANES`] only at the end.
+    /// touch are written again by [`scatter`]). Returns the number of lanes filled: fewer than
+    /// [`LANES`] only at the end.
     #[inline(always)]
     fn gather<T: TangentialLaw, const PREDICTED: bool>(
         &mut self,

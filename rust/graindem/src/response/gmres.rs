@@ -36,10 +36,13 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
     sys.project(&mut g);
     let g_norm = dot(&g, &g).sqrt();
     let mut q = vec![Vec3::zeros(); n];
+    if g_norm == 0.0 {
+        return (q, SolveReport::ZERO_LOAD);
+    }
     let mut iterations = 0;
     let mut scratch = vec![Vec3::zeros(); n];
     let restart = restart_length(n);
-    while g_norm > 0.0 && iterations < max_iter {
+    while iterations < max_iter {
         let r = sys.residual(&g, &q);
         let beta = dot(&r, &r).sqrt();
         if beta <= rtol * g_norm || (iterations > 0 && sys.normal_residual(&r) <= rtol) {
@@ -108,9 +111,6 @@ pub fn solve(sys: &System<'_>, g: &[Vec3], rtol: f64, max_iter: usize) -> (Vec<V
         }
     }
     sys.project(&mut q);
-    if g_norm == 0.0 {
-        return (q, SolveReport::ZERO_LOAD);
-    }
     let report = sys.report(&g, &q, rtol, iterations);
     (q, report)
 }
