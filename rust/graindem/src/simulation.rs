@@ -28,8 +28,8 @@ use crate::contact::{
 use crate::cpu::VectorUnit;
 use crate::error::{finite, invalid, non_negative, positive, Error, Result};
 use crate::forces::{
-    complete, pair_pass, BlockResults, BodyForces, ContactRecord, ForceInputs, Mirrors,
-    PassSummary, Prefetch, CLEAN,
+    complete, evaluates_lanes, pair_pass, ActiveEntries, BlockResults, BodyForces, ContactRecord,
+    ForceInputs, Mirrors, PassSummary, Prefetch, RefreshInputs, CLEAN,
 };
 use crate::guard::KineticGuard;
 use crate::integrate::{Completion, Integrator, KineticAt, Sweep, SweepArrays};
@@ -454,19 +454,13 @@ impl Simulation {
         let pool = Arc::clone(&self.pool);
         let out = pool.install(|| -> Result<()> {
             if let (true, Some(list)) = (rebuild, &self.neighbors) {
-                let max_d2 = self
-                    .work
-                    .position
-                    .par_iter()
-                    .zip(list.reference().par_iter())
-                    .map(|(x, r)| (x - r).norm_squared())
-                    .reduce(|| 0.0, f64::max);
+                let max_d2 = largest_displacement2(&self.work.position, list.reference());
                 if list.needs_rebuild(max_d2, &self.boundary) {
                     self.rebuild_neighbors()?;
                 }
             }
             if !elastic {
-                return self.compute_forces(true, false);
+                return self.compute_forces(true, false, None);
             }
             let n = self.work.len();
             let saved = (
@@ -477,7 +471,7 @@ impl Simulation {
                 ),
             );
             self.dashpots_at_rest = true;
-            let out = self.compute_forces(true, false);
+            let out = self.compute_forces(true, false, None);
             self.dashpots_at_rest = false;
             self.work.damping_velocity = saved.0;
             self.work.damping_angular_velocity = saved.1;
@@ -547,6 +541,7 @@ impl Simulation {
             let w = &self.work;
             list.build(&order, &w.position, &w.radius, &w.ids, &self.boundary);
             let old = self.neighbors.replace(list);
+            self.work.active.invalidate();
             if model.has_friction() {
                 let list = self.neighbors.as_ref().expect("built above");
                 self.work.springs = match &old {
@@ -577,10 +572,21 @@ impl Simulation {
     /// Evaluates all forces at the current state (in the caller's thread pool). `record` keeps
     /// the touching pairs for measurements. With `defer` (and no bonds) the mirror slots and
     /// body forces are left for the next integrator sweep to add (`incomplete`).
-    fn compute_forces(&mut self, record: bool, defer: bool) -> Result<()> {
+    /// `displacement2` is the largest squared displacement from the neighbour reference when
+    /// the caller knows it (the sweep's report); it bounds which entries may touch
+    /// (`ActiveEntries`).
+    fn compute_forces(
+        &mut self,
+        record: bool,
+        defer: bool,
+        displacement2: Option<f64>,
+    ) -> Result<()> {
         let predicted = self.separate_dashpots();
         let defer = defer && self.bonds.is_empty();
         let mut summary = CLEAN;
+        if !record && evaluates_lanes(self.vector) {
+            self.refresh_active(displacement2);
+        }
         let w = &mut self.work;
         let contacts = match (self.model, self.neighbors.as_ref()) {
             (Some(model), Some(list)) => {
@@ -623,6 +629,7 @@ impl Simulation {
                         mirrors: &mut w.mirrors,
                         records: record.then_some(contacts),
                         results: &mut w.block_results,
+                        active: &w.active,
                         prefetch,
                         vector,
                     };
@@ -686,6 +693,27 @@ impl Simulation {
         }
         self.forces_valid = true;
         Ok(())
+    }
+
+    /// Brings the entries the lane pass reads up to date with the current positions, given (or
+    /// else measuring) their largest squared displacement from the neighbour reference.
+    fn refresh_active(&mut self, displacement2: Option<f64>) {
+        let (Some(_), Some(list)) = (self.model, self.neighbors.as_ref()) else {
+            return;
+        };
+        let w = &mut self.work;
+        let d2 =
+            displacement2.unwrap_or_else(|| largest_displacement2(&w.position, list.reference()));
+        let images = image_offsets(self.boundary.periodic());
+        let inp = RefreshInputs {
+            list,
+            radius: &w.radius,
+            images: &images,
+            h: self.boundary.periodic().map(|b| *b.h()),
+            displacement2: d2,
+        };
+        w.active
+            .refresh_if_needed(&inp, &mut w.springs, &mut w.mirrors);
     }
 
     /// The body forces of the current state (gravity, background damping), with the dashpot
@@ -861,7 +889,7 @@ impl Simulation {
         predict: Option<f64>,
         kinetic: KineticAt,
         kinetic_step: u64,
-    ) -> Result<()> {
+    ) -> Result<Option<f64>> {
         let dt = self.params.dt;
         let map = match &self.boundary {
             Boundary::Periodic(b) if b.is_deforming() && drift => Some(b.step_map(dt)),
@@ -933,7 +961,7 @@ impl Simulation {
             self.check_kinetic(energy, kinetic_step)?;
         }
         if !drift {
-            return Ok(());
+            return Ok(None);
         }
         self.slip_pending = true;
         if !report.positions_finite {
@@ -951,9 +979,11 @@ impl Simulation {
         if let Some(list) = &self.neighbors {
             if list.needs_rebuild(report.max_displacement2, &self.boundary) {
                 self.rebuild_neighbors()?;
+                // The reference is the positions now.
+                return Ok(Some(0.0));
             }
         }
-        Ok(())
+        Ok(Some(report.max_displacement2))
     }
 
     /// An [`Error::Unstable`] at `step` naming (up to 8 of) the particles `bad` picks, after
@@ -1002,7 +1032,7 @@ impl Simulation {
                                     .damping_angular_velocity
                                     .clone_from(&self.work.angular_velocity);
                             }
-                            self.compute_forces(false, true)?;
+                            self.compute_forces(false, true, None)?;
                         }
                         let kinetic = if pending {
                             KineticAt::AfterPendingKick
@@ -1012,13 +1042,20 @@ impl Simulation {
                         let previous = self.step.saturating_sub(1);
                         // The sweep applies the pending kick whatever happens next.
                         let closing = std::mem::take(&mut pending).then_some(h);
-                        self.sweep(closing, h, true, predicted.then_some(h), kinetic, previous)?;
-                        self.compute_forces(last, true)?;
+                        let moved = self.sweep(
+                            closing,
+                            h,
+                            true,
+                            predicted.then_some(h),
+                            kinetic,
+                            previous,
+                        )?;
+                        self.compute_forces(last, true, moved)?;
                         pending = true;
                     }
                     Integrator::SymplecticEuler => {
                         if !self.forces_valid {
-                            self.compute_forces(false, true)?;
+                            self.compute_forces(false, true, None)?;
                         }
                         self.sweep(None, dt, true, None, KineticAt::AfterKick, self.step)?;
                         self.forces_valid = false;
@@ -1033,7 +1070,7 @@ impl Simulation {
             // The closing half kick (completing the forces first).
             let done = self.step.saturating_sub(1);
             let closed = self.sweep(None, h, false, None, KineticAt::AfterKick, done);
-            return result.and(closed);
+            return result.and(closed.map(|_| ()));
         }
         if self.incomplete {
             self.complete_forces(self.bonds.is_empty());
@@ -1055,7 +1092,7 @@ impl Simulation {
                 .damping_angular_velocity
                 .clone_from(&self.work.angular_velocity);
         }
-        let result = pool.install(|| self.compute_forces(true, false));
+        let result = pool.install(|| self.compute_forces(true, false, None));
         self.sync_out();
         result
     }
@@ -1246,8 +1283,18 @@ struct Outputs<'a> {
     /// Where the touching pairs go, on a recording evaluation.
     records: Option<&'a mut Vec<ContactRecord>>,
     results: &'a mut BlockResults,
+    active: &'a ActiveEntries,
     prefetch: Prefetch,
     vector: VectorUnit,
+}
+
+/// max_k |x_k − r_k|², the largest squared displacement from the neighbour reference `r`, in
+/// the caller's pool.
+fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
+    x.par_iter()
+        .zip(r.par_iter())
+        .map(|(x, r)| (x - r).norm_squared())
+        .reduce(|| 0.0, f64::max)
 }
 
 fn dispatch_t<N: NormalLaw, const P: bool>(
@@ -1256,18 +1303,19 @@ fn dispatch_t<N: NormalLaw, const P: bool>(
     list: &NeighborList,
     o: Outputs<'_>,
 ) -> PassSummary {
-    let (s, f, t, m, r, b, p, v) = (
-        o.springs, o.force, o.torque, o.mirrors, o.records, o.results, o.prefetch, o.vector,
+    let (s, f, t, m, r, b, a, p, v) = (
+        o.springs, o.force, o.torque, o.mirrors, o.records, o.results, o.active, o.prefetch,
+        o.vector,
     );
     match model.tangential {
         TangentialModel::Frictionless => {
-            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, b, p, v)
+            pair_pass::<N, Frictionless, P>(inp, list, s, f, t, m, r, b, a, p, v)
         }
         TangentialModel::Linear => {
-            pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, b, p, v)
+            pair_pass::<N, LinearTangential, P>(inp, list, s, f, t, m, r, b, a, p, v)
         }
         TangentialModel::Mindlin => {
-            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, b, p, v)
+            pair_pass::<N, MindlinTangential, P>(inp, list, s, f, t, m, r, b, a, p, v)
         }
     }
 }

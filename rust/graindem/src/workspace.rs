@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::forces::{BlockResults, Mirrors};
+use crate::forces::{ActiveEntries, BlockResults, Mirrors};
 use crate::integrate::ChunkReports;
 use crate::math::Vec3;
 use crate::neighbor::permute;
@@ -44,6 +44,8 @@ pub(crate) struct Workspace {
     pub springs: Vec<Vec3>,
     /// The mirror slots of the neighbour list.
     pub mirrors: Mirrors,
+    /// The entries of the neighbour list that may touch (invalidated at every build).
+    pub active: ActiveEntries,
     /// What the blocks of the last pair pass returned, and the chunks of the last sweep:
     /// refilled in place, so that a step allocates nothing.
     pub block_results: BlockResults,
@@ -81,6 +83,7 @@ impl Workspace {
             material: p.material.clone(),
             springs: Vec::new(),
             mirrors: Mirrors::default(),
+            active: ActiveEntries::default(),
             block_results: BlockResults::default(),
             chunk_reports: ChunkReports::default(),
         }

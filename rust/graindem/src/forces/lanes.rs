@@ -271,6 +271,9 @@ pub(super) struct BlockJob<'s, 'a> {
     pub springs: &'s mut [Vec3],
     pub block: Block<'s>,
     pub slots: SlotWriter,
+    /// The block's entries that may touch (indices from its first entry, in list order), or
+    /// `None` to read them all (`super::ActiveEntries`).
+    pub active: Option<&'s [u32]>,
     /// Whether to prefetch partners (see [`super::Prefetch`]).
     pub prefetching: bool,
 }
@@ -330,16 +333,19 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         springs,
         mut block,
         slots,
+        active,
         prefetching,
     } = job;
     let hi = block.lo + block.f.len();
+    let all = (list.offsets()[hi] - list.offsets()[block.lo]) as usize;
     let mut reader = Reader {
         list,
         first: list.offsets()[block.lo] as usize,
         lo: block.lo,
         entries: &list.entries()[list.offsets()[block.lo] as usize..list.offsets()[hi] as usize],
+        active,
         next: 0,
-        end: (list.offsets()[hi] - list.offsets()[block.lo]) as usize,
+        end: active.map_or(all, <[u32]>::len),
         owner: block.lo,
         owner_end: (list.offsets()[block.lo + 1] - list.offsets()[block.lo]) as usize,
         prefetching,
@@ -405,11 +411,13 @@ struct Reader<'l> {
     lo: usize,
     /// The block's pairs.
     entries: &'l [Entry],
-    /// The block's next pair to read, and the number of its pairs.
+    /// The pairs to read (indices into `entries`), or `None` for all of them.
+    active: Option<&'l [u32]>,
+    /// The next pair to read, and the number of pairs to read (in the numbering of `active`).
     next: usize,
     end: usize,
     /// When prefetching, the particle whose row was reached last, and the end of that row (in
-    /// the numbering of `next`): the prefetch runs a few particles ahead of it.
+    /// the numbering of `entries`): the prefetch runs a few particles ahead of it.
     owner: usize,
     owner_end: usize,
     prefetching: bool,
@@ -452,7 +460,10 @@ impl Reader<'_> {
         let offsets = self.list.offsets();
         let mut l = 0;
         while l < LANES && self.next < self.end {
-            let q = self.next;
+            let q = match self.active {
+                Some(active) => at(active, self.next) as usize,
+                None => self.next,
+            };
             self.next += 1;
             if self.prefetching {
                 while self.owner_end <= q {

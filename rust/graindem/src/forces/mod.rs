@@ -18,8 +18,10 @@
 //! block's touching pairs several at a time (`lanes.rs`); otherwise, whenever it records, and in
 //! a block with fewer list entries than lanes (a scene of a few spheres, where setting up the
 //! lanes cost more than the pairs), one by one (`own_pairs`). Both call `contact::pair`, and add
-//! in the same order: the same bits.
+//! in the same order: the same bits. The lanes read only the entries that may touch
+//! (`active.rs`); the others were settled when they were left out.
 
+mod active;
 mod block_springs;
 mod lanes;
 
@@ -33,6 +35,7 @@ use crate::cpu::VectorUnit;
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{Entry, NeighborList, BLOCK, INTRA, ZERO_IMAGE};
 use crate::region::Tail;
+pub use active::{ActiveEntries, RefreshInputs};
 use block_springs::BlockSprings;
 
 /// Particles per parallel task.
@@ -180,6 +183,12 @@ impl Mirrors {
     /// True without slots.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Sets slot `at` (force and torque) to zero.
+    pub fn clear(&mut self, at: usize) {
+        let s = self.stride;
+        self.data[at * s..(at + 1) * s].fill(Vec3::zeros());
     }
 
     /// Whether the slots hold torques.
@@ -422,8 +431,10 @@ fn split_lengths<T>(mut v: &mut [T], lengths: impl Iterator<Item = usize>) -> Ve
 /// With `records` it refills that vector with the touching pairs sorted by (i, j), in its own
 /// allocation: at N = 10⁶ the records take ~380 MB, and memory freshly mapped for them at every
 /// recording step cost more than the step itself. `results` keeps the blocks' results from pass
-/// to pass. `prefetch` and `vector` (the instructions the lane kernel is compiled for, capped at
-/// what the processor has) change the speed only.
+/// to pass. The lane pass reads only the entries `active` keeps (all of them when it is not
+/// valid), which its caller refreshes for the current positions (`ActiveEntries`). `active`,
+/// `prefetch` and `vector` (the instructions the lane kernel is compiled for, capped at what the
+/// processor has) change the speed only.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
@@ -434,6 +445,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     mirrors: &mut Mirrors,
     records: Option<&mut Vec<ContactRecord>>,
     results: &mut BlockResults,
+    active: &ActiveEntries,
     prefetch: Prefetch,
     vector: VectorUnit,
 ) -> PassSummary {
@@ -470,7 +482,8 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     let run = |(c, ((f, t), xi)): Piece<'_>| {
         tail.start();
         let (lo, hi) = bounds(c);
-        let pairs = (list.offsets()[hi] - list.offsets()[lo]) as usize;
+        let first = list.offsets()[lo] as usize;
+        let pairs = list.offsets()[hi] as usize - first;
         let mut rec = BlockRecords::new(record, pairs);
         let mut summary = CLEAN;
         let mut at = 0;
@@ -485,6 +498,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 springs: xi,
                 block: Block { lo, f, t },
                 slots,
+                active: active.of_block(c, first),
                 prefetching,
             };
             summary = lanes::block_pairs::<N, T, PREDICTED>(job, vector);
@@ -533,6 +547,12 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         blocks.clear();
     }
     summary
+}
+
+/// Whether [`pair_pass`] evaluates pairs side by side on `unit` (`lanes.rs`), the only reader
+/// of [`ActiveEntries`].
+pub fn evaluates_lanes(unit: VectorUnit) -> bool {
+    lanes::pays_on(unit)
 }
 
 /// What each block of a [`pair_pass`] returned, kept from one pass to the next so that a step
