@@ -46,7 +46,7 @@ use crate::math::{Mat3, Vec3};
 use crate::measure;
 use crate::periodic_box::Boundary;
 use crate::reduce;
-use crate::simulation::Simulation;
+use crate::simulation::{Keep, Simulation};
 
 /// Smallest run of particles a thread takes in the per-particle updates.
 const MIN_LEN: usize = 1024;
@@ -161,14 +161,19 @@ impl Simulation {
                 f
             }
         });
-        let c = &self.contacts;
-        let [total, count] = reduce::sums(c.len(), |k| {
-            if c[k].force.overlap > 0.0 {
-                [c[k].force.force.norm(), 1.0]
-            } else {
-                [0.0, 0.0]
+        let [total, count] = match self.contact_sum {
+            Some((total, count)) => [total, count as f64],
+            None => {
+                let c = &self.contacts;
+                reduce::sums(c.len(), |k| {
+                    if c[k].force.overlap > 0.0 {
+                        [c[k].force.force.norm(), 1.0]
+                    } else {
+                        [0.0, 0.0]
+                    }
+                })
             }
-        });
+        };
         let mean = if count > 0.0 { total / count } else { 0.0 };
         let criterion = if max_force == 0.0 {
             0.0
@@ -189,7 +194,7 @@ impl Simulation {
     /// not advanced) at the current positions, leaving the result in `force`, `torque` and the
     /// recorded contacts.
     fn evaluate_elastic_forces(&mut self) -> Result<()> {
-        self.evaluate_particles(false, true)
+        self.evaluate_particles(false, true, Keep::Contacts)
     }
 
     /// The unbalanced force of the current state, computed from its elastic forces. Nothing of
@@ -280,7 +285,10 @@ impl Simulation {
             .iter_mut()
             .for_each(|x| *x = Vec3::zeros());
         self.slip_pending = false;
-        self.evaluate_elastic_forces()?;
+        // The iterations keep only the sums of the criterion; the state they end in is
+        // evaluated again with records.
+        self.evaluate_particles(false, true, Keep::ContactSum)
+            .or_else(|e| self.record_last_evaluation().and(Err(e)))?;
 
         let (mut dt, mut alpha) = (dt0, fp.alpha_start);
         let mut since_negative: u64 = 0;
@@ -403,10 +411,13 @@ impl Simulation {
                         .for_each(|(t, wi)| *t += *wi * step_dt);
                 }
             });
-            self.evaluate_after_move(&mut moved, &mut turned, rotation)?;
+            self.evaluate_after_move(&mut moved, &mut turned, rotation)
+                .or_else(|e| self.record_last_evaluation().and(Err(e)))?;
             steps += 1;
             residual = self.residual_of_current_forces();
         }
+        self.record_last_evaluation()?;
+        residual = self.residual_of_current_forces();
         let p = &self.particles;
         let kinetic = reduce::sum(n, |i| {
             if p.fixed[i] {
@@ -452,7 +463,7 @@ impl Simulation {
             self.slip_pending = true;
         }
         // The neighbour list follows the motion; the dashpots see zero velocities.
-        self.evaluate_particles(true, true)?;
+        self.evaluate_particles(true, true, Keep::ContactSum)?;
         moved.iter_mut().for_each(|m| *m = Vec3::zeros());
         turned.iter_mut().for_each(|t| *t = Vec3::zeros());
         Ok(())
@@ -505,6 +516,121 @@ mod tests {
             ..Default::default()
         };
         Simulation::new(init, boundary, table, Some(model), vec![], params).unwrap()
+    }
+
+    /// 216 overlapping spheres of two sizes on a jittered lattice in a periodic cube, with a
+    /// frictional linear law, moving (so that an evaluation advances the springs).
+    fn jammed_frictional() -> Simulation {
+        let mut seed: u64 = 11;
+        let mut u = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (m, a) = (6, 1.9);
+        let mut init = ParticlesInit::default();
+        for k in 0..m * m * m {
+            let c = Vec3::new((k % m) as f64, ((k / m) % m) as f64, (k / (m * m)) as f64);
+            init.position
+                .push((c + Vec3::repeat(0.5)) * a + Vec3::new(u(), u(), u()) * 0.1);
+            init.velocity.push(Vec3::new(u(), u(), u()) * 0.05);
+            init.angular_velocity.push(Vec3::new(u(), u(), u()) * 0.05);
+            init.radius.push(0.95 + 0.2 * u());
+            init.mass.push(1.0);
+            init.material.push(0);
+            init.fixed.push(false);
+        }
+        let table = PairTable::single(PairParams {
+            stiffness: 100.0,
+            damping: 1.0,
+            tangential_stiffness: 80.0,
+            tangential_damping: 0.5,
+            friction_static: 0.3,
+            friction_dynamic: 0.3,
+        })
+        .unwrap();
+        let model = ContactModel {
+            normal: NormalModel::Linear,
+            tangential: TangentialModel::Linear,
+            attraction: Attraction::Allowed,
+        };
+        let edge = m as f64 * a;
+        let boundary = Boundary::Periodic(PeriodicBox::cuboid(edge, edge, edge).unwrap());
+        let params = StepParams {
+            dt: 0.01,
+            skin: 0.2,
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(init, boundary, table, Some(model), vec![], params).unwrap();
+        sim.run(20).unwrap();
+        sim
+    }
+
+    fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
+        v.iter()
+            .map(|x| [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()])
+            .collect()
+    }
+
+    /// Forces, torques and springs, bit for bit, and the records.
+    type Outcome = (Vec<[u64; 3]>, Vec<[u64; 3]>, Vec<[u64; 3]>, String);
+
+    /// What an evaluation produced.
+    fn outcome(sim: &Simulation) -> Outcome {
+        let p = &sim.particles;
+        let records = format!("{:?}", sim.contacts);
+        (
+            bits(&p.force),
+            bits(&p.torque),
+            bits(&sim.work.springs),
+            records,
+        )
+    }
+
+    /// The iterations keep only the contact sums; repeated with records, the last evaluation
+    /// must give what a recording evaluation of the same state gives, bit for bit, and its
+    /// sums must be those of the records.
+    #[test]
+    fn the_last_evaluation_repeated_with_records_is_a_recording_evaluation() {
+        let mut sim = jammed_frictional();
+        let mut reference = jammed_frictional();
+        for s in [&mut sim, &mut reference] {
+            s.slip_pending = true;
+        }
+        sim.evaluate_particles(true, true, Keep::ContactSum)
+            .unwrap();
+        let (total, count) = sim.contact_sum.expect("sums kept");
+        assert!(sim.contacts.is_empty(), "no records of an earlier state");
+        let summed = outcome(&sim);
+        sim.record_last_evaluation().unwrap();
+        reference
+            .evaluate_particles(true, true, Keep::Contacts)
+            .unwrap();
+        let recorded = outcome(&sim);
+        assert_eq!(recorded, outcome(&reference));
+        assert_eq!(
+            (&recorded.0, &recorded.1, &recorded.2),
+            (&summed.0, &summed.1, &summed.2)
+        );
+        assert!(sim.contact_sum.is_none());
+        let touching: Vec<_> = sim
+            .contacts
+            .iter()
+            .filter(|c| c.force.overlap > 0.0)
+            .collect();
+        assert!(
+            touching.len() > 200,
+            "a jammed scene ({} contacts)",
+            touching.len()
+        );
+        assert_eq!(count as usize, touching.len());
+        let from_records: f64 = touching.iter().map(|c| c.force.force.norm()).sum();
+        assert!((total - from_records).abs() <= 1e-12 * from_records);
+        // Nothing is left to repeat.
+        let before = outcome(&sim);
+        sim.record_last_evaluation().unwrap();
+        assert_eq!(outcome(&sim), before);
     }
 
     #[test]

@@ -153,6 +153,12 @@ pub struct Simulation {
     /// During [`Simulation::evaluate_particles`] with `elastic`: dashpots and background
     /// damping see zero velocities.
     pub(crate) dashpots_at_rest: bool,
+    /// Σ |f| and the number of the touching pairs of the last evaluation that was asked for
+    /// them ([`Keep::ContactSum`]); `None` after any other.
+    pub(crate) contact_sum: Option<(f64, u64)>,
+    /// How to repeat the last [`Keep::ContactSum`] evaluation with records
+    /// ([`Simulation::record_last_evaluation`]).
+    replay: Option<Replay>,
     /// The last force evaluation still has to add the mirror slots and the body forces (done by
     /// the next integrator sweep; never true outside a run).
     pub(crate) incomplete: bool,
@@ -205,6 +211,8 @@ impl Simulation {
             slip_pending: false,
             kinetic_guard,
             dashpots_at_rest: false,
+            contact_sum: None,
+            replay: None,
             incomplete: false,
             prefetch: Autotuner::new(Prefetch::ALL),
             vector: VectorUnit::detect(),
@@ -434,13 +442,8 @@ impl Simulation {
     /// Takes over the dynamic state of `particles` (positions, velocities, forces, torques)
     /// into the workspace, after code of the crate changed it there directly.
     pub(crate) fn sync_in(&mut self) {
-        let w = &mut self.work;
-        let p = &self.particles;
-        w.position = w.to_internal(&p.position);
-        w.velocity = w.to_internal(&p.velocity);
-        w.angular_velocity = w.to_internal(&p.angular_velocity);
-        w.force = w.to_internal(&p.force);
-        w.torque = w.to_internal(&p.torque);
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.work.sync_in(&self.particles));
     }
 
     /// Evaluates the forces of the state held in `particles` (the caller's order), for the
@@ -448,37 +451,67 @@ impl Simulation {
     /// velocities are taken over, the neighbour list is rebuilt when `rebuild` and the motion
     /// calls for it, the springs slip by v_t Δt when `slip_pending`, and with `elastic` the
     /// dashpots and the background damping see zero velocities. The forces come back in
-    /// `particles`, the touching pairs are recorded.
-    pub(crate) fn evaluate_particles(&mut self, rebuild: bool, elastic: bool) -> Result<()> {
+    /// `particles`; `keep` says what else is kept. With [`Keep::ContactSum`] the springs before
+    /// the pass are kept too, so that [`Simulation::record_last_evaluation`] can repeat it with
+    /// records.
+    pub(crate) fn evaluate_particles(
+        &mut self,
+        rebuild: bool,
+        elastic: bool,
+        keep: Keep,
+    ) -> Result<()> {
+        self.replay = None;
         self.sync_in();
         let pool = Arc::clone(&self.pool);
         let out = pool.install(|| -> Result<()> {
+            let mut moved = None;
             if let (true, Some(list)) = (rebuild, &self.neighbors) {
                 let max_d2 = largest_displacement2(&self.work.position, list.reference());
+                moved = Some(max_d2);
                 if list.needs_rebuild(max_d2, &self.boundary) {
                     self.rebuild_neighbors()?;
+                    moved = Some(0.0);
                 }
             }
+            if keep == Keep::ContactSum {
+                let w = &mut self.work;
+                w.springs_before.clone_from(&w.springs);
+                self.replay = Some(Replay {
+                    elastic,
+                    slip: self.slip_pending,
+                });
+            }
             if !elastic {
-                return self.compute_forces(true, false, None);
+                return self.compute_forces(keep, false, moved);
             }
             let n = self.work.len();
-            let saved = (
-                std::mem::replace(&mut self.work.damping_velocity, vec![Vec3::zeros(); n]),
-                std::mem::replace(
-                    &mut self.work.damping_angular_velocity,
-                    vec![Vec3::zeros(); n],
-                ),
-            );
+            let w = &mut self.work;
+            w.at_rest.0.resize(n, Vec3::zeros());
+            w.at_rest.1.resize(n, Vec3::zeros());
+            std::mem::swap(&mut w.damping_velocity, &mut w.at_rest.0);
+            std::mem::swap(&mut w.damping_angular_velocity, &mut w.at_rest.1);
             self.dashpots_at_rest = true;
-            let out = self.compute_forces(true, false, None);
+            let out = self.compute_forces(keep, false, moved);
             self.dashpots_at_rest = false;
-            self.work.damping_velocity = saved.0;
-            self.work.damping_angular_velocity = saved.1;
+            let w = &mut self.work;
+            std::mem::swap(&mut w.damping_velocity, &mut w.at_rest.0);
+            std::mem::swap(&mut w.damping_angular_velocity, &mut w.at_rest.1);
             out
         });
         self.sync_out();
         out
+    }
+
+    /// Repeats the last [`Keep::ContactSum`] evaluation of [`Simulation::evaluate_particles`]
+    /// with records, from the springs it started from: the same forces, springs and error, and
+    /// now the touching pairs. Nothing to do if there was none since.
+    pub(crate) fn record_last_evaluation(&mut self) -> Result<()> {
+        let Some(r) = self.replay.take() else {
+            return Ok(());
+        };
+        std::mem::swap(&mut self.work.springs, &mut self.work.springs_before);
+        self.slip_pending = r.slip;
+        self.evaluate_particles(false, r.elastic, Keep::Contacts)
     }
 
     /// Every candidate pair (i < j, ids) of the neighbour list with the image of j and its
@@ -542,6 +575,8 @@ impl Simulation {
             list.build(&order, &w.position, &w.radius, &w.ids, &self.boundary);
             let old = self.neighbors.replace(list);
             self.work.active.invalidate();
+            // Its springs belong to the old list.
+            self.replay = None;
             if model.has_friction() {
                 let list = self.neighbors.as_ref().expect("built above");
                 self.work.springs = match &old {
@@ -569,18 +604,18 @@ impl Simulation {
 
     // ---- forces ------------------------------------------------------------------------------
 
-    /// Evaluates all forces at the current state (in the caller's thread pool). `record` keeps
-    /// the touching pairs for measurements. With `defer` (and no bonds) the mirror slots and
-    /// body forces are left for the next integrator sweep to add (`incomplete`).
-    /// `displacement2` is the largest squared displacement from the neighbour reference when
-    /// the caller knows it (the sweep's report); it bounds which entries may touch
-    /// (`ActiveEntries`).
+    /// Evaluates all forces at the current state (in the caller's thread pool), keeping what
+    /// `keep` says besides. With `defer` (and no bonds) the mirror slots and body forces are
+    /// left for the next integrator sweep to add (`incomplete`). `displacement2` is the largest
+    /// squared displacement from the neighbour reference when the caller knows it (the sweep's
+    /// report); it bounds which entries may touch (`ActiveEntries`).
     fn compute_forces(
         &mut self,
-        record: bool,
+        keep: Keep,
         defer: bool,
         displacement2: Option<f64>,
     ) -> Result<()> {
+        let record = keep == Keep::Contacts;
         let predicted = self.separate_dashpots();
         let defer = defer && self.bonds.is_empty();
         let mut summary = CLEAN;
@@ -618,6 +653,7 @@ impl Simulation {
                     } else {
                         0.0
                     },
+                    sum_contact_forces: keep == Keep::ContactSum,
                 };
                 let vector = self.vector;
                 let contacts = &mut self.contacts;
@@ -665,6 +701,12 @@ impl Simulation {
             }
         };
         self.slip_pending = false;
+        self.contact_sum =
+            (keep == Keep::ContactSum).then_some((summary.contact_force, summary.contacts));
+        if keep == Keep::ContactSum {
+            // They belong to an earlier state.
+            self.contacts.clear();
+        }
         let mut unstable = !summary.finite || summary.worst > self.params.max_overlap_fraction;
         if contacts && defer && !unstable {
             self.incomplete = true;
@@ -1032,7 +1074,7 @@ impl Simulation {
                                     .damping_angular_velocity
                                     .clone_from(&self.work.angular_velocity);
                             }
-                            self.compute_forces(false, true, None)?;
+                            self.compute_forces(Keep::Nothing, true, None)?;
                         }
                         let kinetic = if pending {
                             KineticAt::AfterPendingKick
@@ -1050,12 +1092,12 @@ impl Simulation {
                             kinetic,
                             previous,
                         )?;
-                        self.compute_forces(last, true, moved)?;
+                        self.compute_forces(Keep::when_last(last), true, moved)?;
                         pending = true;
                     }
                     Integrator::SymplecticEuler => {
                         if !self.forces_valid {
-                            self.compute_forces(false, true, None)?;
+                            self.compute_forces(Keep::Nothing, true, None)?;
                         }
                         self.sweep(None, dt, true, None, KineticAt::AfterKick, self.step)?;
                         self.forces_valid = false;
@@ -1092,7 +1134,7 @@ impl Simulation {
                 .damping_angular_velocity
                 .clone_from(&self.work.angular_velocity);
         }
-        let result = pool.install(|| self.compute_forces(true, false, None));
+        let result = pool.install(|| self.compute_forces(Keep::Contacts, false, None));
         self.sync_out();
         result
     }
@@ -1272,6 +1314,37 @@ impl Simulation {
         self.sync_out();
         Ok(())
     }
+}
+
+/// What a force evaluation keeps besides the forces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Keep {
+    Nothing,
+    /// The touching pairs (`Simulation::contacts`), for measurements.
+    Contacts,
+    /// Only Σ |f| and the number of the touching pairs (`Simulation::contact_sum`), which the
+    /// pass adds as it goes: the minimiser's criterion at every iteration.
+    ContactSum,
+}
+
+impl Keep {
+    /// The step loop records the last step of a run.
+    fn when_last(last: bool) -> Keep {
+        if last {
+            Keep::Contacts
+        } else {
+            Keep::Nothing
+        }
+    }
+}
+
+/// How to repeat an evaluation (`Simulation::record_last_evaluation`); the springs it started
+/// from are in `Workspace::springs_before`.
+#[derive(Debug, Clone, Copy)]
+struct Replay {
+    elastic: bool,
+    /// `slip_pending` before it.
+    slip: bool,
 }
 
 /// Where a force pass writes.

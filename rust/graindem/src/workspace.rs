@@ -42,6 +42,11 @@ pub(crate) struct Workspace {
     pub material: Vec<u32>,
     /// Tangential springs ξ, one per neighbour-list entry (empty when frictionless).
     pub springs: Vec<Vec3>,
+    /// The springs before the last evaluation that may be repeated with records
+    /// (`Simulation::record_last_evaluation`).
+    pub springs_before: Vec<Vec3>,
+    /// Zero dashpot velocities, swapped in for an elastic evaluation.
+    pub at_rest: (Vec<Vec3>, Vec<Vec3>),
     /// The mirror slots of the neighbour list.
     pub mirrors: Mirrors,
     /// The entries of the neighbour list that may touch (invalidated at every build).
@@ -82,6 +87,8 @@ impl Workspace {
             inv_inertia: p.inv_inertia.clone(),
             material: p.material.clone(),
             springs: Vec::new(),
+            springs_before: Vec::new(),
+            at_rest: (Vec::new(), Vec::new()),
             mirrors: Mirrors::default(),
             active: ActiveEntries::default(),
             block_results: BlockResults::default(),
@@ -121,6 +128,17 @@ impl Workspace {
         self.ids.par_iter().map(|&id| user[id as usize]).collect()
     }
 
+    /// Takes the dynamic state of `p` (positions, velocities, forces, torques; caller's order)
+    /// into the workspace, reusing its memory.
+    pub fn sync_in(&mut self, p: &Particles) {
+        let ids = &self.ids;
+        gather_into(ids, &p.position, &mut self.position);
+        gather_into(ids, &p.velocity, &mut self.velocity);
+        gather_into(ids, &p.angular_velocity, &mut self.angular_velocity);
+        gather_into(ids, &p.force, &mut self.force);
+        gather_into(ids, &p.torque, &mut self.torque);
+    }
+
     /// Writes `internal` into `user` (caller's order).
     pub fn to_user<T: Copy + Send + Sync>(&self, internal: &[T], user: &mut [T]) {
         user.par_iter_mut()
@@ -156,4 +174,10 @@ impl Workspace {
                 *t = internal.4[k];
             });
     }
+}
+
+/// `internal[k] = user[ids[k]]`, refilling `internal` in place.
+fn gather_into<T: Copy + Send + Sync>(ids: &[u32], user: &[T], internal: &mut Vec<T>) {
+    internal.clear();
+    internal.par_extend(ids.par_iter().map(|&id| user[id as usize]));
 }

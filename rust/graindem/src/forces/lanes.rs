@@ -542,6 +542,9 @@ fn scatter<T: TangentialLaw>(
     block.add_partner::<T>(e, force, o.torque_b.get(l), slots);
     let overlap = relative_overlap(inp, a, e.j as usize, o.overlap[l]);
     sums.summary.worst = sums.summary.worst.max(overlap);
+    if inp.sum_contact_forces {
+        sums.summary.count_contact(o.overlap[l], &force);
+    }
     sums.force += force;
     if T::ACTIVE {
         sums.torque += o.torque_a.get(l);

@@ -89,6 +89,8 @@ pub struct ForceInputs<'a> {
     pub attraction: Attraction,
     /// Time over which the springs slip in this evaluation: Δt after a drift, 0 otherwise.
     pub slip_dt: f64,
+    /// Whether the pass sums the contact forces (`PassSummary::contact_force`).
+    pub sum_contact_forces: bool,
 }
 
 /// Gravity and background damping, added to each particle's contact force:
@@ -352,14 +354,30 @@ pub struct PassSummary {
     pub worst: f64,
     /// Whether every contact sum is finite.
     pub finite: bool,
+    /// With `ForceInputs::sum_contact_forces`: Σ |f| over the pairs of positive overlap, added
+    /// in list order, block after block (so on any path and thread count alike), and their
+    /// number; zero otherwise.
+    pub contact_force: f64,
+    pub contacts: u64,
 }
 
 impl PassSummary {
-    /// Both summaries together.
+    /// Both summaries together (`self` first).
     pub fn merge(self, o: PassSummary) -> PassSummary {
         PassSummary {
             worst: self.worst.max(o.worst),
             finite: self.finite && o.finite,
+            contact_force: self.contact_force + o.contact_force,
+            contacts: self.contacts + o.contacts,
+        }
+    }
+
+    /// Adds the force `f` on a pair of overlap `overlap` to the contact sums.
+    #[inline(always)]
+    fn count_contact(&mut self, overlap: f64, f: &Vec3) {
+        if overlap > 0.0 {
+            self.contact_force += f.norm();
+            self.contacts += 1;
         }
     }
 }
@@ -368,6 +386,8 @@ impl PassSummary {
 pub const CLEAN: PassSummary = PassSummary {
     worst: 0.0,
     finite: true,
+    contact_force: 0.0,
+    contacts: 0,
 };
 
 /// `v[i]` for an index the neighbour list keeps in range: partners are below n and images below
@@ -523,9 +543,10 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                     block,
                     slots,
                     record.then_some(&mut rec.records),
+                    summary,
                 );
                 rec.close_particle();
-                summary = summary.merge(w);
+                summary = w;
             }
         }
         tail.finish();
@@ -706,8 +727,9 @@ fn relative_overlap(inp: &ForceInputs<'_>, a: usize, b: usize, overlap: f64) -> 
 
 /// Evaluates the own pairs of the particle at `m` in `block`: their sum goes to its force and
 /// torque, the opposite force and the partner's torque to the partner itself when it lies in
-/// the same block, or to its mirror slot; returns the largest overlap relative to the radius of
-/// either partner and whether the own sums are finite.
+/// the same block, or to its mirror slot; returns `summary` (the block's so far) with the
+/// largest overlap relative to the radius of either partner, whether the own sums are finite,
+/// and the contact sums carried on.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
@@ -718,11 +740,12 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     mut block: Block<'_>,
     slots: SlotWriter,
     mut record: Option<&mut Vec<ContactRecord>>,
+    mut summary: PassSummary,
 ) -> PassSummary {
     let a = block.lo + m;
     let mut fs = Vec3::zeros();
     let mut ts = Vec3::zeros();
-    let mut worst: f64 = 0.0;
+    let mut worst: f64 = summary.worst;
     let ra = inp.radius[a];
     // Stands in for the spring a frictionless pair does not have (the law never touches it).
     let mut no_spring = Vec3::zeros();
@@ -774,6 +797,9 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         );
         block.add_partner::<T>(e, out.force, out.torque_j, slots);
         worst = worst.max(relative_overlap(inp, a, b, g.overlap));
+        if inp.sum_contact_forces {
+            summary.count_contact(out.overlap, &out.force);
+        }
         fs += out.force;
         ts += out.torque_i;
         if let Some(rec) = record.as_deref_mut() {
@@ -788,7 +814,9 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         t[m] += ts;
         finite &= ts.iter().all(|v| v.is_finite());
     }
-    PassSummary { worst, finite }
+    summary.worst = worst;
+    summary.finite &= finite;
+    summary
 }
 
 /// Adds every particle's mirror slots to its force (and torque, with friction), then `body`

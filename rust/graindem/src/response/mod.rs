@@ -349,7 +349,8 @@ mod tests {
             }
         }
         sim.slip_pending = true;
-        sim.evaluate_particles(false, true).unwrap();
+        sim.evaluate_particles(false, true, crate::simulation::Keep::Contacts)
+            .unwrap();
         let mut out = sim.particles.force.clone();
         if q.len() > n {
             out.extend_from_slice(&sim.particles.torque);
