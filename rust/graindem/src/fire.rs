@@ -237,7 +237,10 @@ impl Simulation {
             Boundary::Open => None,
         };
         let saved_velocity = self.particles.velocity.clone();
-        let out = self.fire_loop(params);
+        // Every loop and reduction in the simulation's pool: a one-thread simulation then runs
+        // them on the calling thread instead of handing each to rayon's global pool.
+        let pool = Arc::clone(&self.pool);
+        let out = pool.install(|| self.fire_loop(params));
         if let (Some(l), Boundary::Periodic(b)) = (saved_gradient, &mut self.boundary) {
             b.set_velocity_gradient(l)?;
         }

@@ -461,14 +461,16 @@ impl Simulation {
         keep: Keep,
     ) -> Result<()> {
         self.replay = None;
-        self.sync_in();
         let pool = Arc::clone(&self.pool);
+        let mut built = false;
         let out = pool.install(|| -> Result<()> {
+            self.work.sync_motion_in(&self.particles);
             let mut moved = None;
             if let (true, Some(list)) = (rebuild, &self.neighbors) {
                 let max_d2 = largest_displacement2(&self.work.position, list.reference());
                 moved = Some(max_d2);
                 if list.needs_rebuild(max_d2, &self.boundary) {
+                    built = true;
                     self.rebuild_neighbors()?;
                     moved = Some(0.0);
                 }
@@ -498,7 +500,7 @@ impl Simulation {
             std::mem::swap(&mut w.damping_angular_velocity, &mut w.at_rest.1);
             out
         });
-        self.sync_out();
+        pool.install(|| self.work.sync_forces_out(&mut self.particles, built));
         out
     }
 

@@ -139,6 +139,31 @@ impl Workspace {
         gather_into(ids, &p.torque, &mut self.torque);
     }
 
+    /// Takes what a force evaluation reads of `p` (caller's order): positions and velocities.
+    pub fn sync_motion_in(&mut self, p: &Particles) {
+        let ids = &self.ids;
+        gather_into(ids, &p.position, &mut self.position);
+        gather_into(ids, &p.velocity, &mut self.velocity);
+        gather_into(ids, &p.angular_velocity, &mut self.angular_velocity);
+    }
+
+    /// Gives `p` what a force evaluation writes: forces and torques, and positions when
+    /// `wrapped` (a neighbour build wraps them into the box).
+    pub fn sync_forces_out(&self, p: &mut Particles, wrapped: bool) {
+        p.force
+            .par_iter_mut()
+            .zip(p.torque.par_iter_mut())
+            .zip(self.rank.par_iter())
+            .with_min_len(SYNC_PIECE)
+            .for_each(|((f, t), &k)| {
+                *f = self.force[k as usize];
+                *t = self.torque[k as usize];
+            });
+        if wrapped {
+            self.to_user(&self.position, &mut p.position);
+        }
+    }
+
     /// Writes `internal` into `user` (caller's order).
     pub fn to_user<T: Copy + Send + Sync>(&self, internal: &[T], user: &mut [T]) {
         user.par_iter_mut()
