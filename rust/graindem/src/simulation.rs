@@ -477,7 +477,8 @@ impl Simulation {
             }
             if keep == Keep::ContactSum {
                 let w = &mut self.work;
-                w.springs_before.clone_from(&w.springs);
+                w.springs_before.resize(w.springs.len(), Vec3::zeros());
+                w.springs_before.copy_from_slice(&w.springs);
                 self.replay = Some(Replay {
                     elastic,
                     slip: self.slip_pending,
