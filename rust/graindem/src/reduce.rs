@@ -4,6 +4,9 @@
 //! plain parallel `sum` gives different bits on 1 and 2 threads. Here the index range is cut into
 //! chunks of a fixed length, each chunk is summed in index order (in parallel across chunks), and
 //! the partial sums are added in chunk order: the same additions in the same order for any pool.
+//! A range of one chunk is reduced without a parallel region (the same additions): the Krylov
+//! solvers' orthogonalisation reduces vectors of a few thousand components millions of times
+//! per solve, and each parallel region cost an allocation and rayon's bookkeeping.
 
 use rayon::prelude::*;
 
@@ -12,6 +15,18 @@ const CHUNK: usize = 2048;
 
 /// Σ_{i<n} f(i), in an order fixed by `n` alone.
 pub fn sum<F>(n: usize, f: F) -> f64
+where
+    F: Fn(usize) -> f64 + Sync,
+{
+    if n <= CHUNK {
+        let chunk: f64 = (0..n).map(&f).sum();
+        return std::iter::once(chunk).sum();
+    }
+    chunked_sum(n, f)
+}
+
+/// [`sum`] chunk by chunk in parallel.
+fn chunked_sum<F>(n: usize, f: F) -> f64
 where
     F: Fn(usize) -> f64 + Sync,
 {
@@ -28,20 +43,42 @@ pub fn sums<const K: usize, F>(n: usize, f: F) -> [f64; K]
 where
     F: Fn(usize) -> [f64; K] + Sync,
 {
+    if n <= CHUNK {
+        return add_partials(std::iter::once(chunk_sums(0, n, &f)));
+    }
+    chunked_sums(n, f)
+}
+
+/// [`sums`] chunk by chunk in parallel.
+fn chunked_sums<const K: usize, F>(n: usize, f: F) -> [f64; K]
+where
+    F: Fn(usize) -> [f64; K] + Sync,
+{
     let chunks = n.div_ceil(CHUNK);
     let partial: Vec<[f64; K]> = (0..chunks)
         .into_par_iter()
-        .map(|c| {
-            let mut s = [0.0; K];
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let v = f(i);
-                for k in 0..K {
-                    s[k] += v[k];
-                }
-            }
-            s
-        })
+        .map(|c| chunk_sums(c * CHUNK, ((c + 1) * CHUNK).min(n), &f))
         .collect();
+    add_partials(partial)
+}
+
+/// Σ_{lo≤i<hi} f(i)[k], in index order.
+fn chunk_sums<const K: usize, F>(lo: usize, hi: usize, f: &F) -> [f64; K]
+where
+    F: Fn(usize) -> [f64; K],
+{
+    let mut s = [0.0; K];
+    for i in lo..hi {
+        let v = f(i);
+        for k in 0..K {
+            s[k] += v[k];
+        }
+    }
+    s
+}
+
+/// The chunks' sums added in chunk order.
+fn add_partials<const K: usize>(partial: impl IntoIterator<Item = [f64; K]>) -> [f64; K] {
     let mut s = [0.0; K];
     for p in partial {
         for k in 0..K {
@@ -56,6 +93,9 @@ pub fn max<F>(n: usize, f: F) -> f64
 where
     F: Fn(usize) -> f64 + Sync,
 {
+    if n <= CHUNK {
+        return (0..n).map(&f).fold(0.0, f64::max);
+    }
     (0..n)
         .into_par_iter()
         .with_min_len(CHUNK)
@@ -86,5 +126,26 @@ mod tests {
         let exact: f64 = (0..n).map(f).sum();
         // Two summation orders of n terms of size ≤ 1 agree to n·ε relative.
         assert!((a.0 - exact).abs() < n as f64 * f64::EPSILON * exact.abs());
+    }
+
+    /// A range of one chunk, reduced without a parallel region, gives the bits of the chunked
+    /// reduction, signed zeros and the empty range included.
+    #[test]
+    fn one_chunk_reduces_to_the_bits_of_the_chunked_reduction() {
+        let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 - 1.0 / (1.0 + i as f64);
+        let negative_zero = |_: usize| -0.0;
+        for n in [0, 1, 2, 17, CHUNK - 1, CHUNK] {
+            assert_eq!(sum(n, f).to_bits(), chunked_sum(n, f).to_bits(), "n = {n}");
+            let z = (sum(n, negative_zero), chunked_sum(n, negative_zero));
+            assert_eq!(z.0.to_bits(), z.1.to_bits(), "n = {n}, −0");
+            let g = |i: usize| [f(i), -0.0, 3.0 * f(i)];
+            let (a, b) = (sums(n, g), chunked_sums(n, g));
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "n = {n}");
+            let parallel = (0..n)
+                .into_par_iter()
+                .map(|i| f(i).abs())
+                .reduce(|| 0.0, f64::max);
+            assert_eq!(max(n, |i| f(i).abs()).to_bits(), parallel.to_bits());
+        }
     }
 }
