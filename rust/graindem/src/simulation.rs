@@ -41,7 +41,7 @@ use crate::particles::{check_finite_vectors, Particles, ParticlesInit};
 use crate::periodic_box::{Boundary, PeriodicBox};
 use crate::tune::Autotuner;
 use crate::workers::Workers;
-use crate::workspace::Workspace;
+use crate::workspace::{Workspace, SYNC_PIECE};
 
 /// Most worker threads a simulation may ask for (more only spawns idle threads; a runaway
 /// value would exhaust the process's thread limit).
@@ -1369,6 +1369,7 @@ struct Outputs<'a> {
 fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
     x.par_iter()
         .zip(r.par_iter())
+        .with_min_len(SYNC_PIECE)
         .map(|(x, r)| (x - r).norm_squared())
         .reduce(|| 0.0, f64::max)
 }

@@ -14,8 +14,10 @@ use crate::math::Vec3;
 use crate::neighbor::permute;
 use crate::particles::Particles;
 
-/// Fewest particle ids one task of [`Workspace::sync_out`] copies.
-const SYNC_PIECE: usize = 4096;
+/// Fewest particles one task takes in the copies between the orders and in the reductions over
+/// the particles outside the step loop: below that, waking a second thread costs more than the
+/// loop.
+pub(crate) const SYNC_PIECE: usize = 4096;
 
 /// Per-particle arrays in internal order, plus the springs of the neighbour list's entries.
 #[derive(Debug, Clone, Default)]
@@ -204,5 +206,9 @@ impl Workspace {
 /// `internal[k] = user[ids[k]]`, refilling `internal` in place.
 fn gather_into<T: Copy + Send + Sync>(ids: &[u32], user: &[T], internal: &mut Vec<T>) {
     internal.clear();
-    internal.par_extend(ids.par_iter().map(|&id| user[id as usize]));
+    internal.par_extend(
+        ids.par_iter()
+            .with_min_len(SYNC_PIECE)
+            .map(|&id| user[id as usize]),
+    );
 }

@@ -41,6 +41,11 @@ use block_springs::BlockSprings;
 /// Particles per parallel task.
 const CHUNK: usize = 64;
 
+/// Fewest [`CHUNK`]s a thread takes in [`complete`]: below ~1000 particles a second thread
+/// costs more to wake than the loop takes (the minimiser completes its forces at every
+/// iteration).
+const COMPLETE_CHUNKS: usize = 16;
+
 /// How many particles ahead of the one it evaluates [`pair_pass`] asks for its partners' data.
 /// A partner is mostly a near neighbour in the internal order, but a few percent of them lie
 /// far away along the space-filling curve and miss every cache; evaluating one particle takes
@@ -843,6 +848,7 @@ pub fn complete(
         .par_chunks_mut(CHUNK)
         .zip(torque.par_chunks_mut(CHUNK))
         .enumerate()
+        .with_min_len(COMPLETE_CHUNKS)
         .for_each(|(c, (f, t))| {
             let lo = c * CHUNK;
             for (m, (fk, tk)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
