@@ -1299,6 +1299,7 @@ impl Simulation {
             self.neighbors = Some(list);
             self.contacts = contacts;
             self.work = work;
+            self.replay = None;
         } else {
             self.work = Workspace::new(&self.particles, predicted);
             self.work.position = s.position.clone();
