@@ -10,7 +10,10 @@ per sphere; the peak is higher, ≈ 1.3 kB, from the copies made while the scene
 engine units → Rust vectors) and from a neighbour-list rebuild, which holds the old and new
 lists at once. The constants below are that peak (VmHWM above the RSS before construction),
 measured on periodic dense packings of 102,900 and 300,000 spheres; docs/reliability.md has the
-table and ``benchmarks/reliability_catalogue.py memory`` measures it again.
+table and ``benchmarks/reliability_catalogue.py memory`` measures it again. The FIRE minimiser
+adds, from its first use, a copy of the springs (24 B per pair) and zero dashpot velocities
+(48 B per sphere), ≈ 0.13 kB per sphere that this estimate leaves out; the list of the pairs
+that may touch adds 4 B per pair.
 
 :func:`check_fits` refuses a request whose estimate exceeds the memory the kernel reports as
 available (MemAvailable of /proc/meminfo) by more than :data:`MARGIN`: such a run would end in
