@@ -133,12 +133,9 @@ impl Workspace {
     /// Takes the dynamic state of `p` (positions, velocities, forces, torques; caller's order)
     /// into the workspace, reusing its memory.
     pub fn sync_in(&mut self, p: &Particles) {
-        let ids = &self.ids;
-        gather_into(ids, &p.position, &mut self.position);
-        gather_into(ids, &p.velocity, &mut self.velocity);
-        gather_into(ids, &p.angular_velocity, &mut self.angular_velocity);
-        gather_into(ids, &p.force, &mut self.force);
-        gather_into(ids, &p.torque, &mut self.torque);
+        self.sync_motion_in(p);
+        gather_into(&self.ids, &p.force, &mut self.force);
+        gather_into(&self.ids, &p.torque, &mut self.torque);
     }
 
     /// Takes what a force evaluation reads of `p` (caller's order): positions and velocities.
