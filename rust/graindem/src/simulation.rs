@@ -622,13 +622,13 @@ impl Simulation {
         let predicted = self.separate_dashpots();
         let defer = defer && self.bonds.is_empty();
         let mut summary = CLEAN;
+        let images = image_offsets(self.boundary.periodic());
         if !record && evaluates_lanes(self.vector) {
-            self.refresh_active(displacement2);
+            self.refresh_active(displacement2, &images);
         }
         let w = &mut self.work;
         let contacts = match (self.model, self.neighbors.as_ref()) {
             (Some(model), Some(list)) => {
-                let images = image_offsets(self.boundary.periodic());
                 let gradient = self
                     .boundary
                     .periodic()
@@ -741,19 +741,19 @@ impl Simulation {
     }
 
     /// Brings the entries the lane pass reads up to date with the current positions, given (or
-    /// else measuring) their largest squared displacement from the neighbour reference.
-    fn refresh_active(&mut self, displacement2: Option<f64>) {
+    /// else measuring) their largest squared displacement from the neighbour reference;
+    /// `images` are the offsets of the images in the current box.
+    fn refresh_active(&mut self, displacement2: Option<f64>, images: &[Vec3; 27]) {
         let (Some(_), Some(list)) = (self.model, self.neighbors.as_ref()) else {
             return;
         };
         let w = &mut self.work;
         let d2 =
             displacement2.unwrap_or_else(|| largest_displacement2(&w.position, list.reference()));
-        let images = image_offsets(self.boundary.periodic());
         let inp = RefreshInputs {
             list,
             radius: &w.radius,
-            images: &images,
+            images,
             h: self.boundary.periodic().map(|b| *b.h()),
             displacement2: d2,
         };

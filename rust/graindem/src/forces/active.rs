@@ -50,8 +50,8 @@ pub struct ActiveEntries {
     farthest: f64,
     /// ε (length), the round-off allowance.
     eps: f64,
-    /// The box at the refresh.
-    h: Option<Mat3>,
+    /// The inverse of the box at the refresh (`None` when the domain is not periodic).
+    h_inverse: Option<Mat3>,
     /// Whether the set belongs to the current list.
     valid: bool,
 }
@@ -79,11 +79,8 @@ impl ActiveEntries {
         if !self.valid {
             return false;
         }
-        let strain = match (h, &self.h) {
-            (Some(h), Some(h0)) => match h0.try_inverse() {
-                Some(inv) => norm_bound(&(h * inv - Mat3::identity())),
-                None => f64::INFINITY,
-            },
+        let strain = match (h, &self.h_inverse) {
+            (Some(h), Some(inv)) => norm_bound(&(h * inv - Mat3::identity())),
             (None, None) => 0.0,
             _ => f64::INFINITY,
         };
@@ -112,7 +109,14 @@ impl ActiveEntries {
         }
         self.eps = ROUND_OFF * list.range();
         self.bound = 4.0 * inp.displacement2.sqrt() + MARGIN_OF_SKIN * list.skin() + 2.0 * self.eps;
-        self.h = inp.h;
+        self.h_inverse = match inp.h.map(|h| h.try_inverse()) {
+            Some(Some(inv)) => Some(inv),
+            Some(None) => {
+                self.valid = false;
+                return;
+            }
+            None => None,
+        };
         let mut farthest2: f64 = 0.0;
         let entries = list.entries();
         self.index.resize(entries.len(), 0);
