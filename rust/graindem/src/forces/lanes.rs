@@ -9,20 +9,21 @@
 //! Each pair sees the same IEEE operations and every sum runs in the same order, so the bits
 //! are the same (`tests/lane_kernel_parity.rs`).
 //!
-//! Whether a pair touches and where one particle's pairs end are data the branch predictor
-//! cannot learn, so the reader and the sums decide them without branches: every pair is
-//! written into the next lane and into the settled state of a pair apart (spring and mirror
-//! slot zero, a pair without a slot writing into a spare), and the lane is kept only if the
-//! pair touches; a pair's owner is read from its entry, not found by walking the rows; and the
-//! sums move on to the next particle by selecting where they are added (`docs/decisions.md`).
+//! Where one particle's pairs end is data the branch predictor cannot learn, so the reader and
+//! the sums decide it without branches: a pair's owner is read from its entry, not found by
+//! walking the rows, and the sums move on to the next particle by selecting where they are
+//! added. Every pair read is written into the next lane, which is kept only if the pair
+//! touches. Whether it touches is a branch only for settling the pairs apart (spring and
+//! mirror slot zero): the pass reads only the entries that may touch (`ActiveEntries`), of
+//! which few do not, so the branch is well predicted (`docs/decisions.md`).
 //!
 //! With the two-lane vectors of baseline x86-64 the gathers cost more than the arithmetic saves,
 //! and the pass keeps to one by one. With AVX2 or AVX-512 the lanes serve frictionless pairs as
 //! well (measurements in `docs/decisions.md`).
 
 use super::{
-    at, branch, kinematics, prefetch_partners, relative_overlap, Block, ForceInputs, PassSummary,
-    SlotWriter,
+    at, branch, kinematics, prefetch_partners, relative_overlap, settle, Block, ForceInputs,
+    PassSummary, SlotWriter,
 };
 use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
@@ -214,9 +215,6 @@ struct Sums {
     a: usize,
     force: Vec3,
     torque: Vec3,
-    /// The sum of every sum added times zero: zero while they are all finite, NaN after one
-    /// that is not (∞ · 0 and NaN · 0 are NaN), a test without a branch.
-    poison: Vec3,
     summary: PassSummary,
 }
 
@@ -226,8 +224,7 @@ impl Sums {
     /// and start again from zero; when it is the same, they are added into `spare` instead and
     /// kept, so that no branch decides it. The particles skipped in between have no touching
     /// pair, and adding their zero sums would change nothing: a force that starts at +0 and
-    /// is only added to is never −0. A partial sum that is not finite leaves the whole one not
-    /// finite, so testing every sum added is the same test.
+    /// is only added to is never −0.
     #[inline(always)]
     fn switch<T: TangentialLaw>(&mut self, a: usize, block: &mut Block<'_>, spare: &mut [Vec3; 2]) {
         let next = a != self.a;
@@ -244,10 +241,8 @@ impl Sums {
         // `spare` holds two vectors.
         unsafe {
             *f += self.force;
-            self.poison += self.force * 0.0;
             if T::ACTIVE {
                 *t += self.torque;
-                self.poison += self.torque * 0.0;
             }
         }
         let zero = Vec3::zeros();
@@ -255,6 +250,19 @@ impl Sums {
         self.torque = std::hint::select_unpredictable(next, zero, self.torque);
         self.a = a;
     }
+}
+
+/// Whether every force (and torque, with friction) of `block` is finite, tested once the
+/// block's pairs are added, without a branch per value. It holds when every sum of a
+/// particle's own pairs is finite, and also catches a total that overflows only once a
+/// partner's share is added.
+fn finite<T: TangentialLaw>(block: &Block<'_>) -> bool {
+    let all = |v: &[Vec3]| {
+        v.iter().fold(true, |ok, x| {
+            ok & x.x.is_finite() & x.y.is_finite() & x.z.is_finite()
+        })
+    };
+    all(&block.f[..]) && (!T::ACTIVE || all(&block.t[..]))
 }
 
 /// Whether the pass evaluates pairs side by side on `unit`. It needs AVX2 at least: with the
@@ -317,9 +325,9 @@ fn block_pairs_avx512<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
 
 /// The body of [`block_pairs`], inlined into the function compiled for the vector unit.
 ///
-/// Every pair is settled as the list is read (its spring and mirror slot set to zero; a
-/// touching pair's are written again from its lane), and only touching pairs keep their lane,
-/// so the lanes hold touching pairs only, in list order; nothing of a pair apart enters a sum.
+/// A pair apart is settled as the list is read (its spring and mirror slot set to zero), and
+/// only touching pairs keep their lane, so the lanes hold touching pairs only, in list order;
+/// nothing of a pair apart enters a sum.
 /// Each batch is gathered while the one before it is evaluated, so that the kernel's
 /// vector loads do not wait on the gather's scalar stores (a load that spans several pending
 /// stores cannot be forwarded from them).
@@ -368,7 +376,6 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         a: block.lo,
         force: Vec3::zeros(),
         torque: Vec3::zeros(),
-        poison: Vec3::zeros(),
         summary: super::CLEAN,
     };
     reader.ahead::<T, PREDICTED>(inp, slots, block.lo);
@@ -398,7 +405,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     }
     sums.switch::<T>(hi, &mut block, &mut reader.spare);
     sums.summary.worst = sums.summary.worst.max(reader.worst);
-    sums.summary.finite = sums.poison == Vec3::zeros();
+    sums.summary.finite = finite::<T>(&block);
     sums.summary
 }
 
@@ -445,8 +452,7 @@ impl Reader<'_> {
     }
 
     /// Fills the lanes of `set` with the next touching pairs, noting in `pairs` each lane's
-    /// pair (its index in the block's springs) and owner; settles every pair read (those that
-    /// touch are written again by [`scatter`]). Returns the number of lanes filled: fewer than
+    /// pair (its index in the block's springs) and owner; settles the pairs apart. Returns the number of lanes filled: fewer than
     /// [`LANES`] only at the end.
     #[inline(always)]
     fn gather<T: TangentialLaw, const PREDICTED: bool>(
@@ -492,7 +498,6 @@ impl Reader<'_> {
             if T::ACTIVE {
                 set.spin.set(l, k.spin);
                 set.spring.set(l, at(springs, q));
-                springs[q] = Vec3::zeros();
             }
             if PREDICTED {
                 set.damping_velocity.set(l, k.damping.0);
@@ -502,15 +507,12 @@ impl Reader<'_> {
                 let p = inp.table.get(at(inp.material, a), at(inp.material, b));
                 set.params.set(l, p);
             }
-            slots.write_or_spare(
-                e.slot,
-                self.spare.as_mut_ptr(),
-                Vec3::zeros(),
-                Vec3::zeros(),
-            );
-            let coincident = relative_overlap(inp, a, b, ra + rb);
-            let coincident = std::hint::select_unpredictable(d2 == 0.0, coincident, 0.0);
-            self.worst = self.worst.max(coincident);
+            if !touching {
+                settle::<T>(springs, q, e, slots);
+            }
+            if d2 == 0.0 {
+                self.worst = self.worst.max(relative_overlap(inp, a, b, ra + rb));
+            }
             pairs[l] = (q, a);
             l += touching as usize;
         }
@@ -570,7 +572,6 @@ mod tests {
             a: lo,
             force: Vec3::zeros(),
             torque: Vec3::zeros(),
-            poison: Vec3::zeros(),
             summary: crate::forces::CLEAN,
         };
         for &(a, force) in pairs {
@@ -579,7 +580,7 @@ mod tests {
             sums.torque += force * 0.5;
         }
         sums.switch::<MindlinTangential>(lo + n, &mut block, &mut spare);
-        let finite = sums.poison == Vec3::zeros();
+        let finite = finite::<MindlinTangential>(&block);
         (f, t, finite)
     }
 

@@ -255,21 +255,6 @@ impl SlotWriter {
         }
     }
 
-    /// Writes the force (and, with a stride of 2, the torque) of the slot of an entry, or into
-    /// `spare` (room for `stride` vectors) when the entry has none ([`INTRA`]), without a branch.
-    #[inline(always)]
-    fn write_or_spare(self, slot: u32, spare: *mut Vec3, force: Vec3, torque: Vec3) {
-        let p = std::hint::select_unpredictable(
-            slot == INTRA,
-            spare,
-            self.ptr.wrapping_add(slot as usize * self.stride),
-        );
-        debug_assert!(slot == INTRA || (slot as usize) < self.slots);
-        // SAFETY: a slot of the list is in bounds (as in `write`) and exclusive to its entry;
-        // `spare` is the caller's own room for `stride` vectors.
-        unsafe { self.write_to(p, force, torque) }
-    }
-
     /// Prefetches the cache line of slot `at`.
     #[inline(always)]
     fn prefetch(self, at: usize) {
@@ -714,13 +699,19 @@ fn settle_apart<T: TangentialLaw>(
     (ra, rb): (f64, f64),
     slots: SlotWriter,
 ) -> Option<f64> {
+    settle::<T>(springs, q, e, slots);
+    (d2 == 0.0).then_some(ra + rb)
+}
+
+/// Sets the spring and the mirror slot of entry `e`, the `q`-th of `springs`, to nothing.
+#[inline(always)]
+fn settle<T: TangentialLaw>(springs: &mut [Vec3], q: usize, e: Entry, slots: SlotWriter) {
     if T::ACTIVE {
         springs[q] = Vec3::zeros();
     }
     if e.slot != INTRA {
         slots.write(e.slot as usize, Vec3::zeros(), Vec3::zeros());
     }
-    (d2 == 0.0).then_some(ra + rb)
 }
 
 /// `overlap` relative to the smaller radius of a and b (a product with 1/r: this only feeds the
