@@ -432,8 +432,7 @@ struct Reader<'l> {
     single: bool,
     /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
     worst: f64,
-    /// Where what has no target goes: the mirror slot of a pair without one, and the sums of
-    /// a particle not yet finished (nothing reads it).
+    /// Where the sums of a particle not yet finished go (nothing reads it).
     spare: [Vec3; 2],
 }
 
@@ -452,8 +451,8 @@ impl Reader<'_> {
     }
 
     /// Fills the lanes of `set` with the next touching pairs, noting in `pairs` each lane's
-    /// pair (its index in the block's springs) and owner; settles the pairs apart. Returns the number of lanes filled: fewer than
-    /// [`LANES`] only at the end.
+    /// pair (its index in the block's springs) and owner; settles the pairs apart. Returns the
+    /// number of lanes filled: fewer than [`LANES`] only at the end.
     #[inline(always)]
     fn gather<T: TangentialLaw, const PREDICTED: bool>(
         &mut self,
