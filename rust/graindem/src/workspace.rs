@@ -127,7 +127,9 @@ impl Workspace {
 
     /// `user` (caller's order) in internal order.
     pub fn to_internal<T: Copy + Send + Sync>(&self, user: &[T]) -> Vec<T> {
-        self.ids.par_iter().map(|&id| user[id as usize]).collect()
+        let mut internal = Vec::with_capacity(user.len());
+        gather_into(&self.ids, user, &mut internal);
+        internal
     }
 
     /// Takes the dynamic state of `p` (positions, velocities, forces, torques; caller's order)
