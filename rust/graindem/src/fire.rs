@@ -145,22 +145,33 @@ pub struct FireReport {
     pub energy_ratio: f64,
 }
 
+/// The unbalanced force on particle i: |F|, or the larger of |F| and |τ|/r when it turns; 0
+/// for a fixed particle.
+#[inline]
+fn unbalanced(p: &crate::particles::Particles, rotation: bool, i: usize) -> f64 {
+    if p.fixed[i] {
+        return 0.0;
+    }
+    let f = p.force[i].norm();
+    if rotation {
+        f.max(p.torque[i].norm() / p.radius[i])
+    } else {
+        f
+    }
+}
+
 impl Simulation {
     /// The unbalanced force of the current forces (which must be the elastic ones).
     fn residual_of_current_forces(&self) -> Residual {
         let p = &self.particles;
         let rotation = self.model.is_some_and(|m| m.has_friction());
-        let max_force = reduce::max(p.len(), |i| {
-            if p.fixed[i] {
-                return 0.0;
-            }
-            let f = p.force[i].norm();
-            if rotation {
-                f.max(p.torque[i].norm() / p.radius[i])
-            } else {
-                f
-            }
-        });
+        let max_force = reduce::max(p.len(), |i| unbalanced(p, rotation, i));
+        self.residual_with(max_force)
+    }
+
+    /// The residual whose largest unbalanced force (or torque over radius) is `max_force`, with
+    /// the mean contact force of the last evaluation.
+    fn residual_with(&self, max_force: f64) -> Residual {
         let [total, count] = match self.contact_sum {
             Some((total, count)) => [total, count as f64],
             None => {
@@ -296,24 +307,45 @@ impl Simulation {
         let (mut dt, mut alpha) = (dt0, fp.alpha_start);
         let mut since_negative: u64 = 0;
         let mut steps = 0;
-        let mut residual = self.residual_of_current_forces();
-        while residual.criterion >= fp.ftol && steps < fp.max_steps {
+        loop {
             let p = &self.particles;
             let mobile = |i: usize| !p.fixed[i];
-            let power = reduce::sum(n, |i| {
+            let (im, ii) = (&p.inv_mass, &p.inv_inertia);
+            // The time step should the power be positive, for the norms after its kick.
+            let dt_up = if since_negative + 1 > fp.n_delay {
+                (dt * fp.f_inc).min(dt_max)
+            } else {
+                dt
+            };
+            // One pass for the power F·v (+ τ·ω), the norms the mixing needs after a kick by
+            // dt_up, and the criterion's largest unbalanced force.
+            let ([power, vv, ff, ww, tt], max_force) = reduce::sums_and_max(n, |i| {
+                let top = unbalanced(p, rotation, i);
                 if !mobile(i) {
-                    return 0.0;
+                    return ([0.0; 5], top);
                 }
                 let mut s = p.force[i].dot(&v[i]);
-                if rotation {
+                let kicked = v[i] + p.force[i] * (dt_up * im[i]);
+                let (w2, t2) = if rotation {
                     s += p.torque[i].dot(&w[i]);
-                }
-                s
+                    let turned = w[i] + p.torque[i] * (dt_up * ii[i]);
+                    (turned.norm_squared(), p.torque[i].norm_squared())
+                } else {
+                    (0.0, 0.0)
+                };
+                let norms = [s, kicked.norm_squared(), p.force[i].norm_squared(), w2, t2];
+                (norms, top)
             });
-            if power > 0.0 {
+            // (A criterion that is NaN stops the loop too.)
+            let go_on = self.residual_with(max_force).criterion >= fp.ftol && steps < fp.max_steps;
+            if !go_on {
+                break;
+            }
+            let positive = power > 0.0;
+            if positive {
                 since_negative += 1;
                 if since_negative > fp.n_delay {
-                    dt = (dt * fp.f_inc).min(dt_max);
+                    dt = dt_up;
                     alpha *= fp.f_alpha;
                 }
             } else {
@@ -322,73 +354,24 @@ impl Simulation {
                     dt = (dt * fp.f_dec).max(dt_min);
                     alpha = fp.alpha_start;
                 }
-                // Half step back: recorded in `moved`, applied with the drift below.
-                let back = -0.5 * dt;
-                pool.install(|| {
-                    moved
-                        .par_iter_mut()
-                        .zip(v.par_iter_mut())
-                        .with_min_len(MIN_LEN)
-                        .for_each(|(m, vi)| {
-                            *m += *vi * back;
-                            *vi = Vec3::zeros();
-                        });
-                    turned
-                        .par_iter_mut()
-                        .zip(w.par_iter_mut())
-                        .with_min_len(MIN_LEN)
-                        .for_each(|(t, wi)| {
-                            *t += *wi * back;
-                            *wi = Vec3::zeros();
-                        });
-                });
             }
-            // Semi-implicit Euler: velocities first, then the mixing, then the positions.
-            let (im, ii) = (&p.inv_mass, &p.inv_inertia);
-            pool.install(|| {
-                v.par_iter_mut()
-                    .enumerate()
-                    .with_min_len(MIN_LEN)
-                    .for_each(|(i, vi)| *vi += p.force[i] * (dt * im[i]));
+            // Mixing factors (after a positive power, where |F| > 0).
+            let mixing =
+                |xx: f64, gg: f64| (positive && gg > 0.0).then(|| alpha * (xx / gg).sqrt());
+            let (mix_v, mix_w) = (mixing(vv, ff), mixing(ww, tt));
+            let kick = Kick {
+                positive,
+                back: -0.5 * dt,
+                dt,
+                alpha,
+            };
+            let v_top = pool.install(|| {
+                let top = kick.apply(&mut v, &mut moved, &p.force, im, &p.fixed, mix_v);
                 if rotation {
-                    w.par_iter_mut()
-                        .enumerate()
-                        .with_min_len(MIN_LEN)
-                        .for_each(|(i, wi)| *wi += p.torque[i] * (dt * ii[i]));
+                    kick.apply(&mut w, &mut turned, &p.torque, ii, &p.fixed, mix_w);
                 }
+                top
             });
-            if power > 0.0 {
-                let [vv, ff, ww, tt] = reduce::sums(n, |i| {
-                    if !mobile(i) {
-                        return [0.0; 4];
-                    }
-                    let (t2, w2) = if rotation {
-                        (p.torque[i].norm_squared(), w[i].norm_squared())
-                    } else {
-                        (0.0, 0.0)
-                    };
-                    [v[i].norm_squared(), p.force[i].norm_squared(), w2, t2]
-                });
-                let mix = |x: &mut [Vec3], g: &[Vec3], xx: f64, gg: f64| {
-                    if gg > 0.0 {
-                        let s = alpha * (xx / gg).sqrt();
-                        pool.install(|| {
-                            x.par_iter_mut().enumerate().with_min_len(MIN_LEN).for_each(
-                                |(i, xi)| {
-                                    if mobile(i) {
-                                        *xi = *xi * (1.0 - alpha) + g[i] * s;
-                                    }
-                                },
-                            )
-                        });
-                    }
-                };
-                mix(&mut v, &p.force, vv, ff);
-                if rotation {
-                    mix(&mut w, &p.torque, ww, tt);
-                }
-            }
-            let v_top = reduce::max(n, |i| v[i].norm());
             let step_dt = if v_top * dt > d_max {
                 d_max / v_top
             } else {
@@ -414,13 +397,12 @@ impl Simulation {
                         .for_each(|(t, wi)| *t += *wi * step_dt);
                 }
             });
-            self.evaluate_after_move(&mut moved, &mut turned, rotation)
+            self.evaluate_after_move(&moved, &turned, rotation)
                 .or_else(|e| self.record_last_evaluation().and(Err(e)))?;
             steps += 1;
-            residual = self.residual_of_current_forces();
         }
         self.record_last_evaluation()?;
-        residual = self.residual_of_current_forces();
+        let residual = self.residual_of_current_forces();
         let p = &self.particles;
         let kinetic = reduce::sum(n, |i| {
             if p.fixed[i] {
@@ -444,11 +426,12 @@ impl Simulation {
     }
 
     /// Rebuilds the neighbour list if needed and evaluates the elastic forces, with the springs
-    /// advanced by the motion `moved`, `turned` since the last evaluation (then reset to zero).
+    /// advanced by the motion `moved`, `turned` since the last evaluation (the next
+    /// [`Kick::apply`] starts them again from zero).
     fn evaluate_after_move(
         &mut self,
-        moved: &mut [Vec3],
-        turned: &mut [Vec3],
+        moved: &[Vec3],
+        turned: &[Vec3],
         rotation: bool,
     ) -> Result<()> {
         if rotation {
@@ -466,10 +449,54 @@ impl Simulation {
             self.slip_pending = true;
         }
         // The neighbour list follows the motion; the dashpots see zero velocities.
-        self.evaluate_particles(true, true, Keep::ContactSum)?;
-        moved.iter_mut().for_each(|m| *m = Vec3::zeros());
-        turned.iter_mut().for_each(|t| *t = Vec3::zeros());
-        Ok(())
+        self.evaluate_particles(true, true, Keep::ContactSum)
+    }
+}
+
+/// One FIRE velocity update (Bitzek et al. 2006) of translations or rotations, as one pass:
+/// after a power P ≤ 0 the half step back −½Δt v (kept in the motion since the last
+/// evaluation) and v = 0; then the semi-implicit Euler kick v += Δt F/m; after P > 0 the mixing
+/// v = (1 − α) v + α |v|/|F| F of the mobile particles.
+#[derive(Clone, Copy)]
+struct Kick {
+    positive: bool,
+    /// −½Δt [s].
+    back: f64,
+    /// Δt [s].
+    dt: f64,
+    alpha: f64,
+}
+
+impl Kick {
+    /// Updates the velocities `v` from the forces `g` (inverse masses `inv_mass`), restarts
+    /// `moved` (zero, or the half step back), mixes with `mix` = α |v|/|F| when given; returns
+    /// the largest |v|.
+    fn apply(
+        self,
+        v: &mut [Vec3],
+        moved: &mut [Vec3],
+        g: &[Vec3],
+        inv_mass: &[f64],
+        fixed: &[bool],
+        mix: Option<f64>,
+    ) -> f64 {
+        v.par_iter_mut()
+            .zip(moved.par_iter_mut())
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .map(|(i, (vi, m))| {
+                *m = Vec3::zeros();
+                if !self.positive {
+                    *m += *vi * self.back;
+                    *vi = Vec3::zeros();
+                }
+                *vi += g[i] * (self.dt * inv_mass[i]);
+                if let (Some(s), false) = (mix, fixed[i]) {
+                    *vi = *vi * (1.0 - self.alpha) + g[i] * s;
+                }
+                vi.norm()
+            })
+            .reduce(|| 0.0, f64::max)
     }
 }
 

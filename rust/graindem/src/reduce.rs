@@ -88,6 +88,36 @@ fn add_partials<const K: usize>(partial: impl IntoIterator<Item = [f64; K]>) -> 
     s
 }
 
+/// [`sums`] of the first part of f(i) and [`max`] of its second, in one pass over the range:
+/// the same bits as the two reductions made apart.
+pub fn sums_and_max<const K: usize, F>(n: usize, f: F) -> ([f64; K], f64)
+where
+    F: Fn(usize) -> ([f64; K], f64) + Sync,
+{
+    let chunk = |lo: usize, hi: usize| {
+        let mut s = [0.0; K];
+        let mut m = 0.0;
+        for i in lo..hi {
+            let (v, x) = f(i);
+            for k in 0..K {
+                s[k] += v[k];
+            }
+            m = f64::max(m, x);
+        }
+        (s, m)
+    };
+    if n <= CHUNK {
+        let (s, m) = chunk(0, n);
+        return (add_partials(std::iter::once(s)), m);
+    }
+    let partial: Vec<([f64; K], f64)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| chunk(c * CHUNK, ((c + 1) * CHUNK).min(n)))
+        .collect();
+    let m = partial.iter().map(|p| p.1).fold(0.0, f64::max);
+    (add_partials(partial.into_iter().map(|p| p.0)), m)
+}
+
 /// max_{i<n} f(i) (0 for n = 0); a maximum does not depend on the order.
 pub fn max<F>(n: usize, f: F) -> f64
 where
@@ -130,6 +160,17 @@ mod tests {
 
     /// A range of one chunk, reduced without a parallel region, gives the bits of the chunked
     /// reduction, signed zeros and the empty range included.
+    #[test]
+    fn sums_and_max_are_the_bits_of_the_two_reductions() {
+        let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 - 1.0 / (1.0 + i as f64);
+        for n in [0, 1, 17, CHUNK, CHUNK + 1, 5 * CHUNK + 3] {
+            let g = |i: usize| [f(i), f(i) * f(i)];
+            let (s, m) = sums_and_max(n, |i| (g(i), f(i).abs()));
+            assert_eq!(s.map(f64::to_bits), sums(n, g).map(f64::to_bits), "n = {n}");
+            assert_eq!(m.to_bits(), max(n, |i| f(i).abs()).to_bits(), "n = {n}");
+        }
+    }
+
     #[test]
     fn one_chunk_reduces_to_the_bits_of_the_chunked_reduction() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 - 1.0 / (1.0 + i as f64);
