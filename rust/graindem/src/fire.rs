@@ -21,7 +21,7 @@
 //! The per-particle work is three passes: one reduction for P, the norms of the mixing (after
 //! the kick the step would make if P > 0, whose Δt is known beforehand) and the criterion's
 //! largest force below; one pass per kind of velocity for the step back, the kick and the
-//! mixing ([`Kick`]); the drift.
+//! mixing (`Kick`); the drift.
 //!
 //! Defaults are those of FIRE 2.0 (N_delay = 20, f_inc = 1.1, f_dec = 0.5, α_start = 0.25,
 //! f_α = 0.99, Δt_max = 10 Δt, Δt_min = 0.02 Δt, with Δt the simulation's time step).
