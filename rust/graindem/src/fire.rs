@@ -49,6 +49,7 @@ use rayon::prelude::*;
 use crate::error::{invalid, positive, Result};
 use crate::math::{Mat3, Vec3};
 use crate::measure;
+use crate::particles::Particles;
 use crate::periodic_box::Boundary;
 use crate::reduce;
 use crate::simulation::{Keep, Simulation};
@@ -153,7 +154,7 @@ pub struct FireReport {
 /// The unbalanced force on particle i: |F|, or the larger of |F| and |τ|/r when it turns; 0
 /// for a fixed particle.
 #[inline]
-fn unbalanced(p: &crate::particles::Particles, rotation: bool, i: usize) -> f64 {
+fn unbalanced(p: &Particles, rotation: bool, i: usize) -> f64 {
     if p.fixed[i] {
         return 0.0;
     }
@@ -366,7 +367,6 @@ impl Simulation {
             let (mix_v, mix_w) = (mixing(vv, ff), mixing(ww, tt));
             let kick = Kick {
                 positive,
-                back: -0.5 * dt,
                 dt,
                 alpha,
             };
@@ -465,8 +465,6 @@ impl Simulation {
 #[derive(Clone, Copy)]
 struct Kick {
     positive: bool,
-    /// −½Δt [s].
-    back: f64,
     /// Δt [s].
     dt: f64,
     alpha: f64,
@@ -485,6 +483,7 @@ impl Kick {
         fixed: &[bool],
         mix: Option<f64>,
     ) -> f64 {
+        let back = -0.5 * self.dt;
         v.par_iter_mut()
             .zip(moved.par_iter_mut())
             .enumerate()
@@ -492,7 +491,7 @@ impl Kick {
             .map(|(i, (vi, m))| {
                 *m = Vec3::zeros();
                 if !self.positive {
-                    *m += *vi * self.back;
+                    *m += *vi * back;
                     *vi = Vec3::zeros();
                 }
                 *vi += g[i] * (self.dt * inv_mass[i]);
