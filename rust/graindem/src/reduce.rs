@@ -30,12 +30,19 @@ fn chunked_sum<F>(n: usize, f: F) -> f64
 where
     F: Fn(usize) -> f64 + Sync,
 {
-    let chunks = n.div_ceil(CHUNK);
-    let partial: Vec<f64> = (0..chunks)
-        .into_par_iter()
-        .map(|c| (c * CHUNK..((c + 1) * CHUNK).min(n)).map(&f).sum())
-        .collect();
+    let partial: Vec<f64> = partials(n, |lo, hi| (lo..hi).map(&f).sum());
     partial.iter().sum()
+}
+
+/// `chunk(lo, hi)` of every chunk of `0..n`, computed in parallel, in chunk order.
+fn partials<R: Send, G>(n: usize, chunk: G) -> Vec<R>
+where
+    G: Fn(usize, usize) -> R + Sync,
+{
+    (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| chunk(c * CHUNK, ((c + 1) * CHUNK).min(n)))
+        .collect()
 }
 
 /// Several sums Σ_{i<n} f(i)[k] at once, in the order of [`sum`].
@@ -54,12 +61,7 @@ fn chunked_sums<const K: usize, F>(n: usize, f: F) -> [f64; K]
 where
     F: Fn(usize) -> [f64; K] + Sync,
 {
-    let chunks = n.div_ceil(CHUNK);
-    let partial: Vec<[f64; K]> = (0..chunks)
-        .into_par_iter()
-        .map(|c| chunk_sums(c * CHUNK, ((c + 1) * CHUNK).min(n), &f))
-        .collect();
-    add_partials(partial)
+    add_partials(partials(n, |lo, hi| chunk_sums(lo, hi, &f)))
 }
 
 /// Σ_{lo≤i<hi} f(i)[k], in index order.
@@ -110,10 +112,7 @@ where
         let (s, m) = chunk(0, n);
         return (add_partials(std::iter::once(s)), m);
     }
-    let partial: Vec<([f64; K], f64)> = (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| chunk(c * CHUNK, ((c + 1) * CHUNK).min(n)))
-        .collect();
+    let partial = partials(n, chunk);
     let m = partial.iter().map(|p| p.1).fold(0.0, f64::max);
     (add_partials(partial.into_iter().map(|p| p.0)), m)
 }
@@ -158,8 +157,6 @@ mod tests {
         assert!((a.0 - exact).abs() < n as f64 * f64::EPSILON * exact.abs());
     }
 
-    /// A range of one chunk, reduced without a parallel region, gives the bits of the chunked
-    /// reduction, signed zeros and the empty range included.
     #[test]
     fn sums_and_max_are_the_bits_of_the_two_reductions() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 - 1.0 / (1.0 + i as f64);
@@ -171,6 +168,8 @@ mod tests {
         }
     }
 
+    /// A range of one chunk, reduced without a parallel region, gives the bits of the chunked
+    /// reduction, signed zeros and the empty range included.
     #[test]
     fn one_chunk_reduces_to_the_bits_of_the_chunked_reduction() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3 - 1.0 / (1.0 + i as f64);
