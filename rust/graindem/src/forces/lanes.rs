@@ -401,6 +401,13 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
                 inp,
             );
         }
+        // In lane order, hence list order, as the scatter adds; once per batch, so that a pass
+        // that does not sum does not test it per pair.
+        if inp.sum_contact_forces {
+            for l in 0..counts[now] {
+                sums.summary.count_contact(o.overlap[l], &o.force.get(l));
+            }
+        }
         now = next;
     }
     sums.switch::<T>(hi, &mut block, &mut reader.spare);
@@ -465,18 +472,8 @@ impl Reader<'_> {
         let offsets = self.list.offsets();
         let mut l = 0;
         while l < LANES && self.next < self.end {
-            let q = match self.active {
-                Some(active) => at(active, self.next) as usize,
-                None => self.next,
-            };
+            let q = self.entry(self.next);
             self.next += 1;
-            if self.prefetching {
-                while self.owner_end <= q {
-                    self.owner += 1;
-                    self.owner_end = offsets[self.owner + 1] as usize - self.first;
-                    self.ahead::<T, PREDICTED>(inp, slots, self.owner);
-                }
-            }
             let e = at(self.entries, q);
             let a = self.lo + e.owner_in_block();
             debug_assert!(
@@ -515,7 +512,38 @@ impl Reader<'_> {
             pairs[l] = (q, a);
             l += touching as usize;
         }
+        if self.prefetching && self.next > 0 {
+            self.ahead_of_row::<T, PREDICTED>(inp, slots, self.entry(self.next - 1));
+        }
         l
+    }
+
+    /// The index in `entries` of the `k`-th pair to read.
+    #[inline(always)]
+    fn entry(&self, k: usize) -> usize {
+        match self.active {
+            Some(active) => at(active, k) as usize,
+            None => k,
+        }
+    }
+
+    /// Moves the prefetch on to the row of entry `q` (in the numbering of `entries`): prefetches
+    /// the partners `PREFETCH_AHEAD` particles after each row reached since the last call. Once
+    /// per batch, not per entry, so that a pass that does not prefetch does not test it per
+    /// entry; the prefetches are hints and change no result.
+    #[inline(always)]
+    fn ahead_of_row<T: TangentialLaw, const PREDICTED: bool>(
+        &mut self,
+        inp: &ForceInputs<'_>,
+        slots: SlotWriter,
+        q: usize,
+    ) {
+        let offsets = self.list.offsets();
+        while self.owner_end <= q {
+            self.owner += 1;
+            self.owner_end = offsets[self.owner + 1] as usize - self.first;
+            self.ahead::<T, PREDICTED>(inp, slots, self.owner);
+        }
     }
 }
 
@@ -543,9 +571,6 @@ fn scatter<T: TangentialLaw>(
     block.add_partner::<T>(e, force, o.torque_b.get(l), slots);
     let overlap = relative_overlap(inp, a, e.j as usize, o.overlap[l]);
     sums.summary.worst = sums.summary.worst.max(overlap);
-    if inp.sum_contact_forces {
-        sums.summary.count_contact(o.overlap[l], &force);
-    }
     sums.force += force;
     if T::ACTIVE {
         sums.torque += o.torque_a.get(l);
