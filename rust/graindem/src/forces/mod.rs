@@ -48,9 +48,11 @@ const COMPLETE_CHUNKS: usize = 16;
 
 /// How many particles ahead of the one it evaluates [`pair_pass`] asks for its partners' data.
 /// A partner is mostly a near neighbour in the internal order, but a few percent of them lie
-/// far away along the space-filling curve and miss every cache; evaluating one particle takes
-/// ~100 ns, so a few particles ahead hides a main-memory latency.
-const PREFETCH_AHEAD: usize = 3;
+/// far away along the space-filling curve and miss every cache. The lane pass evaluates a
+/// particle in ~30–40 ns beyond the caches, so the request has to go out several particles
+/// ahead to arrive in time: 8 ran N = 262144 and 1048576 in 0.92–0.94 of the time of 3, on one
+/// thread and on two, and 5 or 16 gained less (`docs/decisions.md`).
+const PREFETCH_AHEAD: usize = 8;
 
 /// Whether [`pair_pass`] prefetches the partners of the particle `PREFETCH_AHEAD` after the one
 /// it evaluates. Either way gives the same bits; which is faster depends on the machine. When a
