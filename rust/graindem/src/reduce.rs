@@ -65,9 +65,9 @@ where
 }
 
 /// Σ_{lo≤i<hi} f(i)[k], in index order.
-fn chunk_sums<const K: usize, F>(lo: usize, hi: usize, f: &F) -> [f64; K]
+fn chunk_sums<const K: usize, F>(lo: usize, hi: usize, mut f: F) -> [f64; K]
 where
-    F: Fn(usize) -> [f64; K],
+    F: FnMut(usize) -> [f64; K],
 {
     let mut s = [0.0; K];
     for i in lo..hi {
@@ -97,15 +97,12 @@ where
     F: Fn(usize) -> ([f64; K], f64) + Sync,
 {
     let chunk = |lo: usize, hi: usize| {
-        let mut s = [0.0; K];
         let mut m = 0.0;
-        for i in lo..hi {
+        let s = chunk_sums(lo, hi, |i| {
             let (v, x) = f(i);
-            for k in 0..K {
-                s[k] += v[k];
-            }
             m = f64::max(m, x);
-        }
+            v
+        });
         (s, m)
     };
     if n <= CHUNK {
