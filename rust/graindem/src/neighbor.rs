@@ -17,15 +17,15 @@
 //!
 //! Each pair {a, b} belongs to the particle with the smaller id, a: it is listed once, among a's
 //! entries (sorted by the id of b), with the image of b (branch vector l = x_a − x_b + h·image)
-//! and, when b lies in another [`BLOCK`], the index of a slot among b's *mirror slots*. The force
-//! pass evaluates the pair from a and adds the result to a's sum; the opposite force goes
-//! directly to b when both are in one block, else into that slot, and b adds its slots in the
-//! order of its partners' ids. So every pair is evaluated once and every slot is written by
-//! exactly one pair. Each particle's sum runs in an order fixed by the list (its block's pairs
-//! in list order, then its mirror slots by partner id), which does not depend on the number of
-//! threads. It does depend on the internal order (which pairs share a block, and in which order
-//! a block adds them), so the round-off of a run follows the build schedule: a restart rebuilds
-//! the same order from the saved reference positions and continues bit for bit.
+//! and, when b lies in another block ([`block_size`]), the index of a slot among b's *mirror
+//! slots*. The force pass evaluates the pair from a and adds the result to a's sum; the opposite
+//! force goes directly to b when both are in one block, else into that slot, and b adds its slots
+//! in the order of its partners' ids. So every pair is evaluated once and every slot is written by
+//! exactly one pair. Each particle's sum runs in an order fixed by the list (its block's pairs in
+//! list order, then its mirror slots by partner id), which does not depend on the number of
+//! threads. It does depend on the internal order (which pairs share a block, and in which order a
+//! block adds them), so the round-off of a run follows the build schedule: a restart rebuilds the
+//! same order from the saved reference positions and continues bit for bit.
 
 use rayon::prelude::*;
 
@@ -39,10 +39,24 @@ const BRUTE_FORCE_BELOW: usize = 64;
 /// Index of the zero image in [`image_index`] (images are −1, 0 or 1 per axis).
 pub const ZERO_IMAGE: u32 = 13;
 
-/// Particles per block of the internal order. A pair whose two particles lie in the same block
-/// is evaluated and summed entirely by that block's task; only pairs between blocks go through
-/// a mirror slot. Fixed, so that the summation order does not depend on the number of threads.
-pub const BLOCK: usize = 512;
+/// The fewest particles per block of the internal order ([`block_size`]).
+pub const MIN_BLOCK: usize = 512;
+
+/// The most particles per block of the internal order ([`block_size`]).
+pub const MAX_BLOCK: usize = 8192;
+
+/// Particles per block of the internal order of a list of `n` particles: the largest power of
+/// two not above n/8, within [`MIN_BLOCK`, `MAX_BLOCK`]. A pair whose two particles lie in the
+/// same block is evaluated and summed entirely by that block's task; only pairs between blocks
+/// go through a mirror slot. A function of n alone, so that the summation order does not depend
+/// on the number of threads; at least eight blocks from n = 4096 on, so that two threads share
+/// a pass evenly; larger blocks beyond that, since each has fewer pairs across its surface per
+/// particle (`docs/decisions.md`, "Blocks that grow with the scene").
+pub fn block_size(n: usize) -> usize {
+    let eighth = (n / 8).max(1);
+    let pow = 1usize << (usize::BITS - 1 - eighth.leading_zeros());
+    pow.clamp(MIN_BLOCK, MAX_BLOCK)
+}
 
 /// The slot of a pair inside one block (it has no mirror slot).
 pub const INTRA: u32 = u32::MAX;
@@ -64,10 +78,10 @@ pub fn image_of(index: u32) -> [i32; 3] {
 pub struct Entry {
     pub j: u32,
     /// The image of b (`image_index`, below [`IMAGE_BITS`] bits) and, above them, a's place in
-    /// its [`BLOCK`].
+    /// its block ([`block_size`]).
     packed: u32,
     /// Index of the mirror slot (in `NeighborList::mirror_offsets` numbering), or [`INTRA`]
-    /// when a and b lie in the same [`BLOCK`].
+    /// when a and b lie in the same block ([`block_size`]).
     pub slot: u32,
 }
 
@@ -78,7 +92,7 @@ impl Entry {
         self.packed & ((1 << IMAGE_BITS) - 1)
     }
 
-    /// The place of the entry's first particle a in its [`BLOCK`] (a − the block's first).
+    /// The place of the entry's first particle a in its block (a − the block's first).
     #[inline(always)]
     pub fn owner_in_block(self) -> usize {
         (self.packed >> IMAGE_BITS) as usize
@@ -87,7 +101,7 @@ impl Entry {
 
 /// Bits of [`Entry`]'s packed field that hold the image (27 images need 5).
 const IMAGE_BITS: u32 = 8;
-const _: () = assert!(27 <= 1 << IMAGE_BITS && (BLOCK as u64) << IMAGE_BITS <= 1 << 32);
+const _: () = assert!(27 <= 1 << IMAGE_BITS && (MAX_BLOCK as u64) << IMAGE_BITS <= 1 << 32);
 
 /// How candidates are found.
 #[derive(Debug, Clone)]
@@ -286,9 +300,9 @@ pub fn permute<T: Copy + Send + Sync>(v: &mut Vec<T>, source: &[u32]) {
 /// Invariants, established by [`NeighborList::build`] (the only writer) and relied upon by the
 /// force pass: with n particles, `offsets` has n + 1 non-decreasing entries from 0 to
 /// `entries.len()` and `mirror_offsets` n + 1 from 0 to the number of slots; every entry's
-/// partner is below n and its image below 27; an entry whose partner is in the same [`BLOCK`]
-/// has the slot [`INTRA`], every other one a slot below the number of slots, each slot occurring
-/// exactly once.
+/// partner is below n and its image below 27; an entry whose partner is in the same block
+/// ([`block_size`]) has the slot [`INTRA`], every other one a slot below the number of slots,
+/// each slot occurring exactly once.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     /// Particle k's pairs (those whose partner has a larger id) are
@@ -303,6 +317,8 @@ pub struct NeighborList {
     reference: Vec<Vec3>,
     reference_h: Option<Mat3>,
     builds: u64,
+    /// Particles per block ([`block_size`] of the particle count at the last build).
+    block: usize,
 }
 
 impl NeighborList {
@@ -310,6 +326,7 @@ impl NeighborList {
     pub fn new(skin: f64) -> Self {
         NeighborList {
             skin,
+            block: MIN_BLOCK,
             ..Default::default()
         }
     }
@@ -327,6 +344,11 @@ impl NeighborList {
     /// Restores the box matrix of the build a checkpoint was taken after.
     pub fn restore_reference_h(&mut self, h: Option<Mat3>) {
         self.reference_h = h;
+    }
+
+    /// Particles per block of the internal order ([`block_size`]).
+    pub fn block(&self) -> usize {
+        self.block
     }
 
     /// Number of builds so far.
@@ -387,6 +409,8 @@ impl NeighborList {
         boundary: &Boundary,
     ) {
         let n = position.len();
+        let block = block_size(n);
+        self.block = block;
         let skin = self.skin;
         let periodic = boundary.periodic();
         let images = image_offsets(periodic);
@@ -404,7 +428,7 @@ impl NeighborList {
             let cut = radius[a] + radius[b] + skin;
             (d.norm_squared() < cut * cut).then_some(Entry {
                 j: b as u32,
-                packed: image | (((a % BLOCK) as u32) << IMAGE_BITS),
+                packed: image | (((a % block) as u32) << IMAGE_BITS),
                 slot: INTRA,
             })
         };
@@ -466,7 +490,8 @@ impl NeighborList {
     /// visited in id order, so each partner's slots fill in that order.
     fn assign_mirror_slots(&mut self, ids: &[u32]) {
         let n = self.offsets.len() - 1;
-        let block = |k: usize| k / BLOCK;
+        let size = self.block;
+        let block = |k: usize| k / size;
         let mut cross = vec![0u32; n + 1];
         for k in 0..n {
             for e in self.of(k) {
@@ -741,39 +766,55 @@ mod tests {
     #[test]
     fn every_mirror_slot_belongs_to_one_pair_between_blocks_in_partner_id_order_and_entries_name_their_owner(
     ) {
-        let n = 1500;
-        let (pos, rad, b) = scene(n, 3);
-        let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
-        let mut owner = vec![u32::MAX; list.slot_count()];
-        let mut intra = 0;
-        for k in 0..n {
-            let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
-            assert!(partners.windows(2).all(|w| w[0] < w[1]));
-            for e in list.of(k) {
-                assert_eq!(e.owner_in_block(), k % BLOCK, "the entry names its owner");
-                assert!(e.image() < 27);
-                let j = e.j as usize;
-                if j / BLOCK == k / BLOCK {
-                    assert_eq!(e.slot, INTRA);
-                    intra += 1;
-                    continue;
+        // Blocks of the smallest size, and (20000 particles) of 2048.
+        for n in [1500, 20000] {
+            let (pos, rad, b) = scene(n, 3);
+            let (list, ids, _) = build(&pos, &rad, &Boundary::Periodic(b), 0.2);
+            let mut owner = vec![u32::MAX; list.slot_count()];
+            let mut intra = 0;
+            for k in 0..n {
+                let partners: Vec<u32> = list.of(k).iter().map(|e| ids[e.j as usize]).collect();
+                assert!(partners.windows(2).all(|w| w[0] < w[1]));
+                for e in list.of(k) {
+                    assert_eq!(
+                        e.owner_in_block(),
+                        k % list.block(),
+                        "the entry names its owner"
+                    );
+                    assert!(e.image() < 27);
+                    let j = e.j as usize;
+                    if j / list.block() == k / list.block() {
+                        assert_eq!(e.slot, INTRA);
+                        intra += 1;
+                        continue;
+                    }
+                    let slots = list.mirror_offsets[j]..list.mirror_offsets[j + 1];
+                    assert!(slots.contains(&e.slot));
+                    assert_eq!(owner[e.slot as usize], u32::MAX, "slot written twice");
+                    owner[e.slot as usize] = ids[k];
                 }
-                let slots = list.mirror_offsets[j]..list.mirror_offsets[j + 1];
-                assert!(slots.contains(&e.slot));
-                assert_eq!(owner[e.slot as usize], u32::MAX, "slot written twice");
-                owner[e.slot as usize] = ids[k];
             }
+            assert!(intra > 0 && !owner.is_empty());
+            assert!(owner.iter().all(|&o| o != u32::MAX));
+            for j in 0..n {
+                let (s, e) = (
+                    list.mirror_offsets[j] as usize,
+                    list.mirror_offsets[j + 1] as usize,
+                );
+                assert!(owner[s..e].windows(2).all(|w| w[0] < w[1]));
+                assert!(owner[s..e].iter().all(|&o| o < ids[j]));
+            }
+            assert_eq!(list.block(), block_size(n));
         }
-        assert!(intra > 0 && !owner.is_empty());
-        assert!(owner.iter().all(|&o| o != u32::MAX));
-        for j in 0..n {
-            let (s, e) = (
-                list.mirror_offsets[j] as usize,
-                list.mirror_offsets[j + 1] as usize,
-            );
-            assert!(owner[s..e].windows(2).all(|w| w[0] < w[1]));
-            assert!(owner[s..e].iter().all(|&o| o < ids[j]));
-        }
+    }
+
+    #[test]
+    fn blocks_are_a_power_of_two_of_an_eighth_of_the_scene_within_bounds() {
+        let sizes: Vec<usize> = [1, 100, 4096, 8191, 8192, 32768, 100_000, 1 << 20]
+            .iter()
+            .map(|&n| block_size(n))
+            .collect();
+        assert_eq!(sizes, [512, 512, 512, 512, 1024, 4096, 8192, 8192]);
     }
 
     #[test]

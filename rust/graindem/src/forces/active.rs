@@ -26,7 +26,7 @@
 //! entry).
 
 use crate::math::{norm_bound, Mat3, Vec3};
-use crate::neighbor::{NeighborList, BLOCK, INTRA};
+use crate::neighbor::{NeighborList, INTRA};
 
 use super::Mirrors;
 
@@ -41,7 +41,7 @@ const ROUND_OFF: f64 = 1e-6;
 #[derive(Debug, Clone, Default)]
 pub struct ActiveEntries {
     /// Block c's entries that may touch, as indices from its first entry
-    /// (`offsets[c·BLOCK]`), in list order: `index[first..first + count[c]]`.
+    /// (`offsets[c·block]`), in list order: `index[first..first + count[c]]`.
     index: Vec<u32>,
     count: Vec<u32>,
     /// B (length): every entry left out had |l_r| > r_a + r_b + B at the refresh.
@@ -122,8 +122,9 @@ impl ActiveEntries {
         self.index.resize(entries.len(), 0);
         self.count.clear();
         let offsets = list.offsets();
-        for lo in (0..n).step_by(BLOCK) {
-            let hi = (lo + BLOCK).min(n);
+        let block = list.block();
+        for lo in (0..n).step_by(block) {
+            let hi = (lo + block).min(n);
             let first = offsets[lo] as usize;
             let mut kept = 0;
             for a in lo..hi {
@@ -223,7 +224,7 @@ mod tests {
     fn kept(set: &ActiveEntries, list: &NeighborList) -> Vec<bool> {
         let mut out = vec![false; list.entries().len()];
         let n = list.offsets().len() - 1;
-        for (c, lo) in (0..n).step_by(BLOCK).enumerate() {
+        for (c, lo) in (0..n).step_by(list.block()).enumerate() {
             let first = list.offsets()[lo] as usize;
             for &q in set.of_block(c, first).expect("valid") {
                 out[first + q as usize] = true;

@@ -10,24 +10,26 @@ use rayon::iter::plumbing::{bridge, Consumer, Producer, ProducerCallback, Uninde
 use rayon::prelude::*;
 
 use crate::math::Vec3;
-use crate::neighbor::BLOCK;
 
-/// The springs of blocks `first..first + blocks`: block c's are
-/// `springs[offsets[c BLOCK] − offsets[first BLOCK]..offsets[(c + 1) BLOCK] − …]`, the row offsets
-/// capped at the last particle. Without springs (a frictionless pass) every piece is empty.
+/// The springs of blocks `first..first + blocks` of `block` particles each: block c's are
+/// `springs[offsets[c block] − offsets[first block]..offsets[(c + 1) block] − …]`, the row
+/// offsets capped at the last particle. Without springs (a frictionless pass) every piece is
+/// empty.
 pub(super) struct BlockSprings<'s> {
     springs: &'s mut [Vec3],
     /// `NeighborList::offsets` (n + 1 entries), or `None` without springs.
     offsets: Option<&'s [u32]>,
     first: usize,
     blocks: usize,
+    /// Particles per block (`NeighborList::block`).
+    block: usize,
 }
 
 impl<'s> BlockSprings<'s> {
-    /// The springs of every block of a list with row offsets `offsets` (n + 1 entries), or one
-    /// empty piece per block when `springs` is `None`.
-    pub fn new(springs: Option<&'s mut [Vec3]>, offsets: &'s [u32]) -> Self {
-        let blocks = offsets.len().saturating_sub(1).div_ceil(BLOCK);
+    /// The springs of every block of `block` particles of a list with row offsets `offsets`
+    /// (n + 1 entries), or one empty piece per block when `springs` is `None`.
+    pub fn new(springs: Option<&'s mut [Vec3]>, offsets: &'s [u32], block: usize) -> Self {
+        let blocks = offsets.len().saturating_sub(1).div_ceil(block);
         let (springs, offsets) = match springs {
             Some(s) => (s, Some(offsets)),
             None => (<&mut [Vec3]>::default(), None),
@@ -37,6 +39,7 @@ impl<'s> BlockSprings<'s> {
             offsets,
             first: 0,
             blocks,
+            block,
         }
     }
 
@@ -45,7 +48,7 @@ impl<'s> BlockSprings<'s> {
         match self.offsets {
             Some(o) => {
                 let last = o.len() - 1;
-                let at = |b: usize| o[(b * BLOCK).min(last)] as usize;
+                let at = |b: usize| o[(b * self.block).min(last)] as usize;
                 at(self.first + c) - at(self.first)
             }
             None => 0,
@@ -95,12 +98,14 @@ impl<'s> Producer for BlockSprings<'s> {
                 offsets: self.offsets,
                 first: self.first,
                 blocks: index,
+                block: self.block,
             },
             BlockSprings {
                 springs: tail,
                 offsets: self.offsets,
                 first: self.first + index,
                 blocks: self.blocks - index,
+                block: self.block,
             },
         )
     }
@@ -159,6 +164,8 @@ impl IndexedParallelIterator for BlockSprings<'_> {
 mod tests {
     use super::*;
 
+    const BLOCK: usize = 512;
+
     /// Row offsets of `n` particles with `k % 3` pairs each.
     fn offsets(n: usize) -> Vec<u32> {
         let mut o = vec![0u32];
@@ -179,7 +186,7 @@ mod tests {
             .build()
             .unwrap();
         let pieces: Vec<(usize, usize, usize)> = pool.install(|| {
-            BlockSprings::new(Some(&mut springs), &o)
+            BlockSprings::new(Some(&mut springs), &o, BLOCK)
                 .with_min_len(1)
                 .enumerate()
                 .map(|(c, s)| (c, s.len(), s.first().map_or(0, |v| v.x as usize)))
@@ -195,7 +202,7 @@ mod tests {
             );
         }
         // Sequentially, from both ends.
-        let mut it = Producer::into_iter(BlockSprings::new(Some(&mut springs), &o));
+        let mut it = Producer::into_iter(BlockSprings::new(Some(&mut springs), &o, BLOCK));
         let last = it.next_back().unwrap();
         assert_eq!(last.len(), (o[n] - o[(blocks - 1) * BLOCK]) as usize);
         assert_eq!(it.len(), blocks - 1);
@@ -208,7 +215,7 @@ mod tests {
     #[test]
     fn without_springs_every_piece_is_empty() {
         let o = offsets(3 * BLOCK);
-        let pieces = Producer::into_iter(BlockSprings::new(None, &o));
+        let pieces = Producer::into_iter(BlockSprings::new(None, &o, BLOCK));
         let pieces: Vec<usize> = pieces.map(|s| s.len()).collect();
         assert_eq!(pieces, vec![0, 0, 0]);
     }

@@ -33,7 +33,7 @@ use crate::contact::tangential::TangentialLaw;
 use crate::contact::{Attraction, NormalLaw, PairForce, PairTable};
 use crate::cpu::VectorUnit;
 use crate::math::{Mat3, Vec3};
-use crate::neighbor::{Entry, NeighborList, BLOCK, INTRA, ZERO_IMAGE};
+use crate::neighbor::{Entry, NeighborList, INTRA, ZERO_IMAGE};
 use crate::region::Tail;
 pub use active::{ActiveEntries, RefreshInputs};
 use block_springs::BlockSprings;
@@ -484,9 +484,10 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     if T::ACTIVE {
         assert_eq!(springs.len(), pairs);
     }
-    let chunks = n.div_ceil(BLOCK);
-    let bounds = |c: usize| (c * BLOCK, ((c + 1) * BLOCK).min(n));
-    let spring_pieces = BlockSprings::new(T::ACTIVE.then_some(springs), list.offsets());
+    let block = list.block();
+    let chunks = n.div_ceil(block);
+    let bounds = |c: usize| (c * block, ((c + 1) * block).min(n));
+    let spring_pieces = BlockSprings::new(T::ACTIVE.then_some(springs), list.offsets(), block);
     let slots = SlotWriter::new(mirrors);
     let prefetching = prefetch == Prefetch::Partners;
     type Piece<'s> = (usize, ((&'s mut [Vec3], &'s mut [Vec3]), &'s mut [Vec3]));
@@ -546,15 +547,15 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
     };
     let blocks = &mut results.0;
     force
-        .par_chunks_mut(BLOCK)
-        .zip(torque.par_chunks_mut(BLOCK))
+        .par_chunks_mut(block)
+        .zip(torque.par_chunks_mut(block))
         .zip(spring_pieces)
         .enumerate()
         .map(run)
         .collect_into_vec(blocks);
     let summary = blocks.iter().fold(CLEAN, |s, b| s.merge(b.0));
     if let Some(out) = records {
-        in_id_order(blocks, inp.rank, out);
+        in_id_order(blocks, block, inp.rank, out);
         // The blocks' own records are copies of `out` (~380 MB at N = 10⁶): freed now, not at
         // the next pass.
         blocks.clear();
@@ -612,11 +613,16 @@ impl BlockRecords {
 /// All recorded contacts sorted by (i, j): particle by particle in id order (`rank[id]` is the
 /// internal index of particle id), each particle's already sorted by partner id, written over
 /// `out` (whose allocation is kept when large enough). A gather, not a sort.
-fn in_id_order(blocks: &[(PassSummary, BlockRecords)], rank: &[u32], out: &mut Vec<ContactRecord>) {
+fn in_id_order(
+    blocks: &[(PassSummary, BlockRecords)],
+    block: usize,
+    rank: &[u32],
+    out: &mut Vec<ContactRecord>,
+) {
     let n = rank.len();
     let of = |id: usize| {
         let k = rank[id] as usize;
-        blocks[k / BLOCK].1.of(k % BLOCK)
+        blocks[k / block].1.of(k % block)
     };
     // Pieces of ids, each copied by one task into its own range of the output.
     const PIECE: usize = 4096;
