@@ -43,7 +43,7 @@ pub const ZERO_IMAGE: u32 = 13;
 pub const MIN_BLOCK: usize = 512;
 
 /// The most particles per block of the internal order ([`block_size`]).
-pub const MAX_BLOCK: usize = 8192;
+pub const MAX_BLOCK: usize = 32768;
 
 /// Particles per block of the internal order of a list of `n` particles: the largest power of
 /// two not above n/8, within [`MIN_BLOCK`, `MAX_BLOCK`]. A pair whose two particles lie in the
@@ -814,7 +814,7 @@ mod tests {
             .iter()
             .map(|&n| block_size(n))
             .collect();
-        assert_eq!(sizes, [512, 512, 512, 512, 1024, 4096, 8192, 8192]);
+        assert_eq!(sizes, [512, 512, 512, 512, 1024, 4096, 8192, 32768]);
     }
 
     #[test]
