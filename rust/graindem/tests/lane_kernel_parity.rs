@@ -8,7 +8,8 @@
 //! sheared one of `thread_count_parity.rs` with two materials, in which contacts form, slide and
 //! open; it is run for the linear law (both Verlet variants, the predicted one being the only
 //! user of the dashpot velocities), for Hertz–Mindlin with the clamped normal force, and for
-//! both laws without friction.
+//! both laws without friction; and, with Hertz–Mindlin, in a scene of 10648 spheres, whose
+//! blocks are larger than the smallest (`neighbor::block_size`).
 //!
 //! Whether the pass prefetches partners is chosen by timing it (`graindem::tune`), so it may
 //! differ from one run to the next; a prefetch only hints the cache, so a run pinned to either
@@ -25,13 +26,24 @@ use graindem::contact::{
 use graindem::cpu::VectorUnit;
 use graindem::forces::Prefetch;
 use graindem::integrate::Integrator;
+use graindem::neighbor::{block_size, MIN_BLOCK};
 use graindem::{Mat3, Simulation, StepParams, Vec3};
 
 const STEPS: u64 = 300;
 
 /// The scene under `normal`, with its own tangential law or, `frictional` false, none.
 fn scene(normal: NormalModel, frictional: bool, integrator: Integrator) -> Simulation {
-    let (mut init, boundary) = lattice_scene(77, 10, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.03, 0.03);
+    scene_of(10, normal, frictional, integrator)
+}
+
+/// [`scene`] with `side`³ spheres.
+fn scene_of(
+    side: usize,
+    normal: NormalModel,
+    frictional: bool,
+    integrator: Integrator,
+) -> Simulation {
+    let (mut init, boundary) = lattice_scene(77, side, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.03, 0.03);
     for (k, m) in init.material.iter_mut().enumerate() {
         *m = (k % 3 == 0) as u32;
     }
@@ -118,6 +130,23 @@ fn a_run_and_its_steps_one_by_one_give_identical_bits() {
         );
         assert_same_bits(&a, &b, &what);
     }
+}
+
+#[test]
+fn with_blocks_larger_than_the_smallest_a_run_and_its_steps_one_by_one_give_identical_bits() {
+    let (side, steps) = (22, 60);
+    let n = side * side * side;
+    assert!(block_size(n) > MIN_BLOCK);
+    let case = (NormalModel::Hertz, true, Integrator::VelocityVerlet);
+    let mut at_once = scene_of(side, case.0, case.1, case.2);
+    at_once.run(steps).expect("run");
+    let mut one_by_one = scene_of(side, case.0, case.1, case.2);
+    for _ in 0..steps {
+        one_by_one.run(1).expect("step");
+    }
+    let (a, b) = (at_once.export_state(), one_by_one.export_state());
+    assert!(a.contacts.len() > n, "only {} contacts", a.contacts.len());
+    assert_same_bits(&a, &b, "10648 spheres");
 }
 
 #[test]
