@@ -53,9 +53,7 @@ pub const MAX_BLOCK: usize = 32768;
 /// a pass evenly; larger blocks beyond that, since each has fewer pairs across its surface per
 /// particle (`docs/decisions.md`, "Blocks that grow with the scene").
 pub fn block_size(n: usize) -> usize {
-    let eighth = (n / 8).max(1);
-    let pow = 1usize << (usize::BITS - 1 - eighth.leading_zeros());
-    pow.clamp(MIN_BLOCK, MAX_BLOCK)
+    (1usize << (n / 8).max(1).ilog2()).clamp(MIN_BLOCK, MAX_BLOCK)
 }
 
 /// The slot of a pair inside one block (it has no mirror slot).
@@ -317,8 +315,6 @@ pub struct NeighborList {
     reference: Vec<Vec3>,
     reference_h: Option<Mat3>,
     builds: u64,
-    /// Particles per block ([`block_size`] of the particle count at the last build).
-    block: usize,
 }
 
 impl NeighborList {
@@ -326,7 +322,6 @@ impl NeighborList {
     pub fn new(skin: f64) -> Self {
         NeighborList {
             skin,
-            block: MIN_BLOCK,
             ..Default::default()
         }
     }
@@ -348,7 +343,7 @@ impl NeighborList {
 
     /// Particles per block of the internal order ([`block_size`]).
     pub fn block(&self) -> usize {
-        self.block
+        block_size(self.offsets.len().saturating_sub(1))
     }
 
     /// Number of builds so far.
@@ -410,7 +405,6 @@ impl NeighborList {
     ) {
         let n = position.len();
         let block = block_size(n);
-        self.block = block;
         let skin = self.skin;
         let periodic = boundary.periodic();
         let images = image_offsets(periodic);
@@ -490,7 +484,7 @@ impl NeighborList {
     /// visited in id order, so each partner's slots fill in that order.
     fn assign_mirror_slots(&mut self, ids: &[u32]) {
         let n = self.offsets.len() - 1;
-        let size = self.block;
+        let size = self.block();
         let block = |k: usize| k / size;
         let mut cross = vec![0u32; n + 1];
         for k in 0..n {

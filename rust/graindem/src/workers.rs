@@ -11,7 +11,7 @@
 //! only worker is that thread (built once per thread, `ThreadPoolBuilder::use_current_thread`),
 //! so that the loops' `par_iter` stay on it. What is computed does not depend on where it runs:
 //! the loops are the same, and with any thread count they add in the same order (`reduce.rs`).
-//! A scene of at most one pair-pass block ([`MIN_BLOCK`] particles) does so too when the thread
+//! A scene of at most one pair-pass block ([`block_size`]) does so too when the thread
 //! count is left to the engine: its pair pass is a single task, which no second thread can
 //! share.
 
@@ -19,7 +19,7 @@ use std::sync::OnceLock;
 
 use rayon::{ThreadPool, ThreadPoolBuildError, ThreadPoolBuilder};
 
-use crate::neighbor::MIN_BLOCK;
+use crate::neighbor::block_size;
 
 thread_local! {
     /// A pool of one thread whose worker is the current thread (`None` when this thread is
@@ -47,7 +47,7 @@ impl Workers {
     /// (`RAYON_NUM_THREADS`, else one per logical CPU), except that a scene of at most one
     /// block runs on the calling thread.
     pub fn new(threads: usize, particles: usize) -> Result<Self, ThreadPoolBuildError> {
-        let one_block = threads == 0 && particles <= MIN_BLOCK;
+        let one_block = threads == 0 && particles <= block_size(particles);
         let kind = if one_block || resolved(threads) == 1 {
             Kind::Caller(OnceLock::new())
         } else {
@@ -107,6 +107,7 @@ fn resolved(threads: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbor::MIN_BLOCK;
     use rayon::prelude::*;
 
     #[test]
