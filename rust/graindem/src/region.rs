@@ -15,7 +15,9 @@ use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
 /// Longest a worker waits for the other tasks of a region before it lets rayon put it to
-/// sleep: about two pair-pass blocks of 512 particles.
+/// sleep: several pair-pass blocks of a small scene (a block of 512 particles takes 20–60 µs).
+/// The blocks of a large scene take longer than this (32768 particles, over a millisecond),
+/// but there a wake-up of 45–80 µs is a small part of a region.
 pub const WAIT: Duration = Duration::from_micros(200);
 
 /// Counts the started and finished tasks of one parallel region.
