@@ -222,9 +222,11 @@ impl Sums {
     /// Moves the sums on to particle `a` (≥ the current one, or the block's end). When `a` is
     /// another particle, the sums are added to the current one's force and torque in `block`
     /// and start again from zero; when it is the same, they are added into `spare` instead and
-    /// kept, so that no branch decides it. The particles skipped in between have no touching
+    /// kept, so that no branch need decide it. The particles skipped in between have no touching
     /// pair, and adding their zero sums would change nothing: a force that starts at +0 and
-    /// is only added to is never −0.
+    /// is only added to is never −0. The compiler may still emit a branch here (rustc 1.95 does
+    /// for AVX-512, since nothing reads `spare`); forcing the select ran slower
+    /// (`docs/decisions.md`).
     #[inline(always)]
     fn switch<T: TangentialLaw>(&mut self, a: usize, block: &mut Block<'_>, spare: &mut [Vec3; 2]) {
         let next = a != self.a;
