@@ -124,9 +124,12 @@ def main() -> None:
     for th in ("1", "2"):
         costs = [1.0 / report.Timing(r["n"], r["steps"], tuple(r["seconds"][th])).median
                  for r in ref]
-        if costs:
-            spread.append(f"{th} thread(s): largest/smallest cost for N ≥ 1e4 = "
-                          f"{max(costs) / min(costs):.2f}")
+        if len(costs) >= 2:
+            spread.append(f"{th} thread(s): largest/smallest cost for N = {ref[0]['n']}–"
+                          f"{ref[-1]['n']} = {max(costs) / min(costs):.2f}")
+        else:
+            spread.append(f"{th} thread(s): the spread of the cost needs two sizes N ≥ 1e4 "
+                          f"(this run has {len(costs)})")
     body = "\n".join([
         "## Cost per particle-step against N (`benchmarks/scaling.py`)",
         "",
