@@ -77,6 +77,23 @@ def child(n: int, reps: int, particle_steps: float) -> dict:
             "trip": statistics.median(trips)}
 
 
+def cost_spread(rows: list[dict], from_n: int = 10_000) -> list[str]:
+    """One line per thread count: the largest over the smallest median cost per particle-step
+    among the rows (in increasing N) with N ≥ ``from_n``, or why there is none."""
+    ref = [r for r in rows if r["n"] >= from_n]
+    out = []
+    for th in ("1", "2"):
+        costs = [1.0 / report.Timing(r["n"], r["steps"], tuple(r["seconds"][th])).median
+                 for r in ref]
+        if len(costs) >= 2:
+            out.append(f"{th} thread(s): largest/smallest cost for N = {ref[0]['n']}–"
+                       f"{ref[-1]['n']} = {max(costs) / min(costs):.2f}")
+        else:
+            out.append(f"{th} thread(s): the spread of the cost needs two sizes N ≥ "
+                       f"{from_n} (this run has {len(costs)})")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--reps", type=int, default=3)
@@ -107,7 +124,6 @@ def main() -> None:
         print(f"N = {n:8d}: {1e9 / t1.median:6.1f} ns/particle-step (1 thread), "
               f"{1e9 / t2.median:6.1f} (2 threads), {r['memory']:.0f} B/particle, "
               f"z = {r['z']:.3f}", flush=True)
-    ref = [r for r in rows if r["n"] >= 10_000]
     lines = ["| N | z | steps × runs | ns per particle-step, 1 thread (median / best) | "
              "2 threads (median / best) | 1→2 speed-up (median) | round trip [ns] | "
              "memory [B/particle] |",
@@ -120,16 +136,7 @@ def main() -> None:
                      f"{1e9 / t1.median:.1f} / {1e9 / t1.best:.1f} | "
                      f"{1e9 / t2.median:.1f} / {1e9 / t2.best:.1f} | "
                      f"{t2.median / t1.median:.2f} | {r['trip']:.0f} | {r['memory']:.0f} |")
-    spread = []
-    for th in ("1", "2"):
-        costs = [1.0 / report.Timing(r["n"], r["steps"], tuple(r["seconds"][th])).median
-                 for r in ref]
-        if len(costs) >= 2:
-            spread.append(f"{th} thread(s): largest/smallest cost for N = {ref[0]['n']}–"
-                          f"{ref[-1]['n']} = {max(costs) / min(costs):.2f}")
-        else:
-            spread.append(f"{th} thread(s): the spread of the cost needs two sizes N ≥ 1e4 "
-                          f"(this run has {len(costs)})")
+    spread = cost_spread(rows)
     body = "\n".join([
         "## Cost per particle-step against N (`benchmarks/scaling.py`)",
         "",
