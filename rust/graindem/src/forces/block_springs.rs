@@ -163,8 +163,7 @@ impl IndexedParallelIterator for BlockSprings<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const BLOCK: usize = 512;
+    use crate::neighbor::MIN_BLOCK as BLOCK;
 
     /// Row offsets of `n` particles with `k % 3` pairs each.
     fn offsets(n: usize) -> Vec<u32> {
