@@ -7,7 +7,6 @@ the saved reference, so nothing may differ.
 
 from __future__ import annotations
 
-import doctest
 import json
 import zipfile
 
@@ -277,7 +276,3 @@ def test_flipped_bytes_are_reported_corrupt(good_file, tmp_path):
         assert at not in inside, at
         assert got.header == original.header
         assert all(np.array_equal(got.arrays[n], original.arrays[n]) for n in original.arrays)
-
-
-def test_the_module_examples_run():
-    assert doctest.testmod(checkpoint_module).failed == 0

@@ -10,7 +10,7 @@ returns is SI again.
 >>> sim = Simulation(radius=[1e-3, 1e-3], position=[[0, 0, 0], [2.1e-3, 0, 0]],
 ...                  velocity=[[1, 0, 0], [-1, 0, 0]], materials=[LINEAR_GLASS],
 ...                  law="linear", dt=1e-8)
->>> sim.run(2000)
+>>> sim.run(6000)   # the 0.1 mm gap closes at 50 µs; the contact lasts 0.64 µs
 >>> bool(sim.velocity[0, 0] < 0)   # the spheres have bounced
 True
 """

@@ -9,14 +9,16 @@ SP_t = 1e6, hence SP_k = 1e-3, SP_γ = 1e3, SP_ρ = 1, SP_v = 1e-3.
 The Kuwabara–Kono viscosity is the one quantity whose unit differs from the thesis's table: see
 :data:`HERTZ_VISCOSITY` and :func:`hertz_viscosity_from_thesis`.
 
->>> THESIS.to_engine(1e8, STIFFNESS)   # Table 5.1: k = 1e8 kg/s² ↔ 1e5
-100000.0
+>>> THESIS.to_engine(1e8, STIFFNESS)   # Table 5.1: k = 1e8 kg/s² ↔ 1e5, to round-off
+99999.99999999999
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 Dimension = tuple[float, float, float]
 """Exponents (mass, length, time) of a quantity."""
@@ -92,12 +94,16 @@ class UnitSystem:
             return math.inf if log > 0 else 0.0
 
     def to_engine(self, value, dim: Dimension):
-        """SI → engine units (scalars or numpy arrays)."""
-        return value * self.scale(dim)
+        """SI → engine units (scalars or numpy arrays). A value that leaves the float range
+        becomes ±inf, as a Python float does, without numpy's warning: the engine's input
+        checks then refuse it by the name of its field."""
+        with np.errstate(over="ignore"):
+            return value * self.scale(dim)
 
     def to_si(self, value, dim: Dimension):
-        """Engine units → SI."""
-        return value / self.scale(dim)
+        """Engine units → SI (overflow as in :meth:`to_engine`)."""
+        with np.errstate(over="ignore"):
+            return value / self.scale(dim)
 
 
 def hertz_viscosity_from_thesis(value: float) -> float:
