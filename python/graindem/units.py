@@ -9,8 +9,8 @@ SP_t = 1e6, hence SP_k = 1e-3, SP_γ = 1e3, SP_ρ = 1, SP_v = 1e-3.
 The Kuwabara–Kono viscosity is the one quantity whose unit differs from the thesis's table: see
 :data:`HERTZ_VISCOSITY` and :func:`hertz_viscosity_from_thesis`.
 
->>> THESIS.to_engine(1e8, STIFFNESS)   # Table 5.1: k = 1e8 kg/s² ↔ 1e5, to round-off
-99999.99999999999
+>>> round(THESIS.to_engine(1e8, STIFFNESS), 6)   # Table 5.1: k = 1e8 kg/s² ↔ 1e5 (to round-off)
+100000.0
 """
 
 from __future__ import annotations
