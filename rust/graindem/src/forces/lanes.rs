@@ -22,7 +22,7 @@
 //! well (measurements in `docs/decisions.md`).
 
 use super::{
-    at, branch, kinematics, prefetch_partners, relative_overlap, settle, Block, ForceInputs,
+    at, branch, kinematics, prefetch_partner, relative_overlap, settle, Block, ForceInputs,
     PassSummary, SlotWriter,
 };
 use crate::contact::geometry::ContactGeometry;
@@ -37,6 +37,16 @@ use crate::neighbor::{Entry, NeighborList};
 /// EPYC host sixteen ran S-Hertz 7 % faster than eight with AVX2, and 10 % with AVX-512; on an
 /// Intel one, four to sixteen ran alike (`docs/decisions.md`).
 pub const LANES: usize = 16;
+
+/// How many pairs ahead of those it reads the lane reader asks for a partner's data and mirror
+/// slot, when the pass prefetches: after each batch, the partners of the pairs this far on in
+/// the block's reading order. A pair's partner is mostly a near neighbour in the internal order,
+/// but beyond the caches it has not yet been read as an owner, so its lines come from memory.
+/// Counting pairs instead of walking the rows eight particles ahead (the earlier way, which
+/// prefetched the same lines) needs no loop over the rows: S-Hertz on one thread ran in 0.94 of
+/// the time at N = 10⁶ and 0.93 at 262144; 16, 32, 48 and 64 pairs ahead, tried one pair at a
+/// time, 0.940, 0.933, 0.95 and 0.954 at 10⁶ (`docs/decisions.md`).
+const PREFETCH_ENTRIES: usize = 32;
 
 /// One `f64` per lane.
 type Lane = [f64; LANES];
@@ -356,9 +366,8 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         active,
         next: 0,
         end: active.map_or(all, <[u32]>::len),
-        owner: block.lo,
-        owner_end: (list.offsets()[block.lo + 1] - list.offsets()[block.lo]) as usize,
         prefetching,
+        prefetched: 0,
         single: inp.table.n_materials() == 1,
         worst: 0.0,
         spare: [Vec3::zeros(); 2],
@@ -380,7 +389,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         torque: Vec3::zeros(),
         summary: super::CLEAN,
     };
-    reader.ahead::<T, PREDICTED>(inp, slots, block.lo);
+    reader.prefetch_first::<T, PREDICTED>(inp, slots);
     counts[0] = reader.gather::<T, PREDICTED>(inp, springs, slots, &mut sets[0], &mut pairs[0]);
     let mut now = 0;
     while counts[now] > 0 {
@@ -432,11 +441,10 @@ struct Reader<'l> {
     /// The next pair to read, and the number of pairs to read (in the numbering of `active`).
     next: usize,
     end: usize,
-    /// When prefetching, the particle whose row was reached last, and the end of that row (in
-    /// the numbering of `entries`): the prefetch runs a few particles ahead of it.
-    owner: usize,
-    owner_end: usize,
+    /// Whether the reader prefetches the partners of the pairs [`PREFETCH_ENTRIES`] ahead of
+    /// those it reads, and the pairs (in the numbering of `active`) up to which it has.
     prefetching: bool,
+    prefetched: usize,
     /// Whether the scene has one material (its parameters are set in every lane once).
     single: bool,
     /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
@@ -446,16 +454,32 @@ struct Reader<'l> {
 }
 
 impl Reader<'_> {
-    /// Prefetches the partners of the particle `PREFETCH_AHEAD` after `a`, when prefetching.
+    /// Prefetches the partners of the first [`PREFETCH_ENTRIES`] pairs to read, when
+    /// prefetching (the batches then prefetch as they read: [`Reader::gather`]).
     #[inline(always)]
-    fn ahead<T: TangentialLaw, const PREDICTED: bool>(
+    fn prefetch_first<T: TangentialLaw, const PREDICTED: bool>(
+        &mut self,
+        inp: &ForceInputs<'_>,
+        slots: SlotWriter,
+    ) {
+        if self.prefetching {
+            let to = PREFETCH_ENTRIES.min(self.end);
+            self.prefetch::<T, PREDICTED>(inp, slots, 0..to);
+            self.prefetched = to;
+        }
+    }
+
+    /// Prefetches the partners and mirror slots of the pairs `ks` (in the reading order).
+    #[inline(always)]
+    fn prefetch<T: TangentialLaw, const PREDICTED: bool>(
         &self,
         inp: &ForceInputs<'_>,
         slots: SlotWriter,
-        a: usize,
+        ks: std::ops::Range<usize>,
     ) {
-        if self.prefetching && a + super::PREFETCH_AHEAD < inp.position.len() {
-            prefetch_partners::<T, PREDICTED>(inp, self.list, slots, a + super::PREFETCH_AHEAD);
+        for k in ks {
+            let e = at(self.entries, self.entry(k));
+            prefetch_partner::<T, PREDICTED>(inp, slots, e, self.single);
         }
     }
 
@@ -514,8 +538,10 @@ impl Reader<'_> {
             pairs[l] = (q, a);
             l += touching as usize;
         }
-        if self.prefetching && self.next > 0 {
-            self.ahead_of_row::<T, PREDICTED>(inp, slots, self.entry(self.next - 1));
+        if self.prefetching {
+            let to = (self.next + PREFETCH_ENTRIES).min(self.end);
+            self.prefetch::<T, PREDICTED>(inp, slots, self.prefetched..to);
+            self.prefetched = to;
         }
         l
     }
@@ -526,25 +552,6 @@ impl Reader<'_> {
         match self.active {
             Some(active) => at(active, k) as usize,
             None => k,
-        }
-    }
-
-    /// Moves the prefetch on to the row of entry `q` (in the numbering of `entries`): prefetches
-    /// the partners `PREFETCH_AHEAD` particles after each row reached since the last call. Once
-    /// per batch, not per entry, so that a pass that does not prefetch does not test it per
-    /// entry; the prefetches are hints and change no result.
-    #[inline(always)]
-    fn ahead_of_row<T: TangentialLaw, const PREDICTED: bool>(
-        &mut self,
-        inp: &ForceInputs<'_>,
-        slots: SlotWriter,
-        q: usize,
-    ) {
-        let offsets = self.list.offsets();
-        while self.owner_end <= q {
-            self.owner += 1;
-            self.owner_end = offsets[self.owner + 1] as usize - self.first;
-            self.ahead::<T, PREDICTED>(inp, slots, self.owner);
         }
     }
 }

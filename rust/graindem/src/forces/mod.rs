@@ -46,16 +46,16 @@ const CHUNK: usize = 64;
 /// iteration).
 const COMPLETE_CHUNKS: usize = 16;
 
-/// How many particles ahead of the one it evaluates [`pair_pass`] asks for its partners' data.
-/// A partner is mostly a near neighbour in the internal order, but a few percent of them lie
-/// far away along the space-filling curve and miss every cache. The lane pass evaluates a
-/// particle in ~30–40 ns beyond the caches, so the request has to go out several particles
-/// ahead to arrive in time: 8 ran N = 262144 and 1048576 in 0.92–0.94 of the time of 3, on one
-/// thread and on two, and 5 or 16 gained less (`docs/decisions.md`).
+/// How many particles ahead of the one it evaluates the one-by-one pass of [`pair_pass`] asks
+/// for its partners' data (the lane pass counts entries instead: `lanes::PREFETCH_ENTRIES`). A
+/// partner is mostly a near neighbour in the internal order, but a few percent of them lie far
+/// away along the space-filling curve and miss every cache. 8 ran the lane pass, when it still
+/// counted particles, at N = 262144 and 1048576 in 0.92–0.94 of the time of 3, on one thread
+/// and on two, and 5 or 16 gained less (`docs/decisions.md`).
 const PREFETCH_AHEAD: usize = 8;
 
-/// Whether [`pair_pass`] prefetches the partners of the particle `PREFETCH_AHEAD` after the one
-/// it evaluates. Either way gives the same bits; which is faster depends on the machine. When a
+/// Whether [`pair_pass`] prefetches the partners of the pairs a little ahead of the one it
+/// evaluates. Either way gives the same bits; which is faster depends on the machine. When a
 /// partner's data is still in a cache from the particles before it, as it mostly is while the
 /// state fits the caches, the prefetch loop only adds instructions (6 % more per particle-step
 /// at N = 4096, counted by callgrind); when it is not, the loop hides the main-memory latency.
@@ -315,27 +315,41 @@ fn prefetch_partners<T: TangentialLaw, const PREDICTED: bool>(
     a: usize,
 ) {
     let single = inp.table.n_materials() == 1;
-    for e in list.of(a) {
-        let b = e.j as usize;
-        prefetch(inp.position, b);
-        prefetch(inp.velocity, b);
-        prefetch(inp.radius, b);
-        prefetch(inp.inv_radius, b);
+    for &e in list.of(a) {
+        prefetch_partner::<T, PREDICTED>(inp, slots, e, single);
+    }
+}
+
+/// Prefetches what a pass will read of the partner of entry `e` (its position, velocity,
+/// radius and 1/r, with friction its spin, with several materials its material, with predicted
+/// dashpot velocities those) and the mirror slot it will write, if it has one. `single`: the
+/// scene has one material.
+#[inline(always)]
+fn prefetch_partner<T: TangentialLaw, const PREDICTED: bool>(
+    inp: &ForceInputs<'_>,
+    slots: SlotWriter,
+    e: Entry,
+    single: bool,
+) {
+    let b = e.j as usize;
+    prefetch(inp.position, b);
+    prefetch(inp.velocity, b);
+    prefetch(inp.radius, b);
+    prefetch(inp.inv_radius, b);
+    if T::ACTIVE {
+        prefetch(inp.angular_velocity, b);
+    }
+    if !single {
+        prefetch(inp.material, b);
+    }
+    if let (true, Some((dv, dw))) = (PREDICTED, inp.damping) {
+        prefetch(dv, b);
         if T::ACTIVE {
-            prefetch(inp.angular_velocity, b);
+            prefetch(dw, b);
         }
-        if !single {
-            prefetch(inp.material, b);
-        }
-        if let (true, Some((dv, dw))) = (PREDICTED, inp.damping) {
-            prefetch(dv, b);
-            if T::ACTIVE {
-                prefetch(dw, b);
-            }
-        }
-        if e.slot != INTRA {
-            slots.prefetch(e.slot as usize);
-        }
+    }
+    if e.slot != INTRA {
+        slots.prefetch(e.slot as usize);
     }
 }
 
