@@ -44,8 +44,8 @@ pub const LANES: usize = 16;
 /// but beyond the caches it has not yet been read as an owner, so its lines come from memory.
 /// Counting pairs instead of walking the rows eight particles ahead (the earlier way, which
 /// prefetched the same lines) needs no loop over the rows: S-Hertz on one thread ran in 0.94 of
-/// the time at N = 10⁶ and 0.93 at 262144; 16, 32, 48 and 64 pairs ahead, tried one pair at a
-/// time, 0.940, 0.933, 0.95 and 0.954 at 10⁶ (`docs/decisions.md`).
+/// the time at N = 10⁶ and 0.93 at 262144; 16 or 64 pairs ahead ran 1.03 of the time of 32
+/// at 10⁶ (`docs/decisions.md`).
 const PREFETCH_ENTRIES: usize = 32;
 
 /// One `f64` per lane.
