@@ -389,7 +389,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         torque: Vec3::zeros(),
         summary: super::CLEAN,
     };
-    reader.prefetch_first::<T, PREDICTED>(inp, slots);
+    reader.prefetch_ahead::<T, PREDICTED>(inp, slots);
     counts[0] = reader.gather::<T, PREDICTED>(inp, springs, slots, &mut sets[0], &mut pairs[0]);
     let mut now = 0;
     while counts[now] > 0 {
@@ -454,17 +454,18 @@ struct Reader<'l> {
 }
 
 impl Reader<'_> {
-    /// Prefetches the partners of the first [`PREFETCH_ENTRIES`] pairs to read, when
-    /// prefetching (the batches then prefetch as they read: [`Reader::gather`]).
+    /// Prefetches the partners of the pairs up to [`PREFETCH_ENTRIES`] beyond the next one to
+    /// read that it has not prefetched yet, when prefetching: before the first batch and after
+    /// each one.
     #[inline(always)]
-    fn prefetch_first<T: TangentialLaw, const PREDICTED: bool>(
+    fn prefetch_ahead<T: TangentialLaw, const PREDICTED: bool>(
         &mut self,
         inp: &ForceInputs<'_>,
         slots: SlotWriter,
     ) {
         if self.prefetching {
-            let to = PREFETCH_ENTRIES.min(self.end);
-            self.prefetch::<T, PREDICTED>(inp, slots, 0..to);
+            let to = (self.next + PREFETCH_ENTRIES).min(self.end);
+            self.prefetch::<T, PREDICTED>(inp, slots, self.prefetched..to);
             self.prefetched = to;
         }
     }
@@ -538,11 +539,7 @@ impl Reader<'_> {
             pairs[l] = (q, a);
             l += touching as usize;
         }
-        if self.prefetching {
-            let to = (self.next + PREFETCH_ENTRIES).min(self.end);
-            self.prefetch::<T, PREDICTED>(inp, slots, self.prefetched..to);
-            self.prefetched = to;
-        }
+        self.prefetch_ahead::<T, PREDICTED>(inp, slots);
         l
     }
 
