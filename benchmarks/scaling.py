@@ -1,11 +1,12 @@
 """Cost per particle-step and memory per particle against N (S-Hertz, 1 and 2 threads).
 
 N = 1000 is its own prepared packing; the larger ones tile the S-Hertz N = 4096 packing
-(`packings.py`), so every N has the same local structure. Each N runs in a fresh process: its
-resident memory is read before and after building the 1-thread simulation (RSS growth per
-particle: engine state, neighbour lists, springs, and the Python wrapper's copies), then the
-1-thread and the 2-thread simulations are timed alternately, `--reps` times each. The table goes
-into the `scaling` section of BENCHMARKS.md.
+(`packings.py`), so every N has the same local structure; N = 16384 (2 × 2 × 1 tiles) is the
+first size at or above 10⁴, where the spread of the cost is taken from. Each N runs in a fresh
+process: its resident memory is read before and after building the 1-thread simulation (RSS
+growth per particle: engine state, neighbour lists, springs, and the Python wrapper's copies),
+then the 1-thread and the 2-thread simulations are timed alternately, `--reps` times each. The
+table goes into the `scaling` section of BENCHMARKS.md.
 
     python benchmarks/scaling.py [--reps 3] [--max-n 1048576] [--particle-steps 4e7]
 """
@@ -27,6 +28,7 @@ import report  # noqa: E402
 
 TILES = {
     4096: (1, 1, 1),
+    16384: (2, 2, 1),
     32768: (2, 2, 2),
     110592: (3, 3, 3),
     262144: (4, 4, 4),
