@@ -1,4 +1,4 @@
-"""graindem against LAMMPS's classic granular styles on the scenes of the peers' table.
+"""graindem against LAMMPS's classic granular styles (and LIGGGHTS) on the peers' scenes.
 
 For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 4096 packing tiled
 2×2×2; see `packings.py`) the same static configuration is
@@ -8,10 +8,13 @@ For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 409
    repeated — each with its own stepping-loop timer (graindem: wall time of `Simulation.run`,
    set-up and the first force evaluation excluded; LAMMPS: "Loop time"), with the cache-line
    round trip between the two cores measured before each repetition (`report.round_trip_ns`).
-The table goes into the `peers` section of BENCHMARKS.md. The machine is shared, so only the
-ratios of one run mean anything.
+With ``--liggghts`` LIGGGHTS 1 and 2 ranks join the round-robin on the same data file
+(`liggghts.py`: the same springs, its own Hertz dashpots) and get a column of their own. The
+table goes into the `peers` section of BENCHMARKS.md. The machine is shared, so only the ratios
+of one run mean anything.
 
     python benchmarks/peers.py [--reps 3] [--steps 5000] [--large-steps 1000] [--scenes ...]
+                               [--liggghts]
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import liggghts  # noqa: E402
 import packings  # noqa: E402
 import report  # noqa: E402
 
@@ -45,23 +49,27 @@ def graindem_time(p: packings.Packing, spec: packings.SceneSpec, threads: int, s
     return seconds, 2.0 * len(sim.contacts()["i"]) / p.n
 
 
-def lammps_time(deck: lammps_deck.Deck, ranks: int) -> tuple[float, float]:
-    res = lammps_deck.run(deck, ranks=ranks, timeout=3600)
+def peer_time(deck: lammps_deck.Deck, run, ranks: int) -> tuple[float, float]:
+    """(loop seconds, contacts per particle at the end) of ``deck`` run by ``run`` (LAMMPS's or
+    LIGGGHTS's) on ``ranks`` MPI ranks."""
+    res = run(deck, ranks=ranks, timeout=3600)
     loop = res.timed
     return loop.seconds, 2.0 * loop.rows[-1].contacts / loop.atoms
 
 
-def compare_static(sim, res: lammps_deck.LammpsResult) -> str:
+def compare_static(sim, res: lammps_deck.LammpsResult, peer: str = "LAMMPS") -> str:
     p_g, c_g = sim.pressure(), len(sim.contacts()["i"])
     row = res.initial
-    line = (f"pressure graindem {p_g:.12e} Pa, LAMMPS {row.pressure:.12e} Pa, relative "
-            f"difference {(row.pressure - p_g) / p_g:.2e}; contacts graindem {c_g}, LAMMPS "
+    line = (f"pressure graindem {p_g:.12e} Pa, {peer} {row.pressure:.12e} Pa, relative "
+            f"difference {(row.pressure - p_g) / p_g:.2e}; contacts graindem {c_g}, {peer} "
             f"{row.contacts}, difference {row.contacts - c_g}")
     print("   ", line, flush=True)
     return line
 
 
-def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[list, str]:
+def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, with_liggghts: bool
+              ) -> tuple[list, list[str], str]:
+    """The scene's rows, its static comparisons (one line per peer) and its repetitions."""
     spec = packings.S_HERTZ if name == "S-Hertz" else packings.S_LINEAR
     base = packings.packing(spec, 4096)
     p = base if n == 4096 else base.tiled((2, 2, 2))
@@ -71,9 +79,16 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
     assert deck.pair_style.style == LAMMPS_STYLE[name], deck.pair_style
     print(f"{name} N = {n}: φ = {p.volume_fraction():.4f}, {deck.pair_style.command()}",
           flush=True)
-    static = compare_static(sim, lammps_deck.run(deck, timeout=600))
+    statics = [compare_static(sim, lammps_deck.run(deck, timeout=600))]
+    codes = ["graindem", "LAMMPS"]
+    decks = {"LAMMPS": (deck, lammps_deck.run)}
+    if with_liggghts:
+        peer = liggghts.write(name, spec, deck, dt=sim.dt, skin=sim.skin, steps=steps)
+        decks["LIGGGHTS"] = (peer, liggghts.run)
+        statics.append(compare_static(sim, liggghts.run(peer, 1, timeout=600), "LIGGGHTS"))
+        codes.append("LIGGGHTS")
     del sim
-    configs = [("graindem", 1), ("graindem", 2), ("LAMMPS", 1), ("LAMMPS", 2)]
+    configs = [(code, th) for code in codes for th in (1, 2)]
     seconds: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
     z: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
     trips = []
@@ -87,7 +102,7 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
             if code == "graindem":
                 s, zz = graindem_time(p, spec, threads, steps)
             else:
-                s, zz = lammps_time(deck, threads)
+                s, zz = peer_time(*decks[code], threads)
             seconds[(code, threads)].append(s)
             z[(code, threads)].append(zz)
             print(f"  rep {rep + 1} {code:8s} {threads} thread(s): {n * steps / s / 1e6:7.2f} M "
@@ -96,16 +111,17 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path) -> tuple[
     for c in configs:
         t = report.Timing(n=n, steps=steps, seconds=tuple(seconds[c]))
         rows.append((name, n, c[0], c[1], statistics.mean(z[c]), t))
-    return rows, static, repetitions(name, n, trips, seconds)
+    return rows, statics, repetitions(name, n, trips, seconds, codes)
 
 
 def repetitions(name: str, n: int, trips: list[float],
-                seconds: dict[tuple[str, int], list[float]]) -> str:
-    """One line per scene: each repetition's round trip with the 1 → 2 speed-ups it saw."""
+                seconds: dict[tuple[str, int], list[float]], codes: list[str]) -> str:
+    """One line per scene: each repetition's round trip with the 1 → 2 speed-ups it saw, one
+    per code in ``codes``' order."""
     def up(code: str, k: int) -> float:
         return seconds[(code, 1)][k] / seconds[(code, 2)][k]
 
-    reps = "; ".join(f"{t:.0f} ns: {up('graindem', k):.2f} / {up('LAMMPS', k):.2f}"
+    reps = "; ".join(f"{t:.0f} ns: " + " / ".join(f"{up(c, k):.2f}" for c in codes)
                      for k, t in enumerate(trips))
     return f"- {name}, N = {n}: {reps}"
 
@@ -115,7 +131,8 @@ def table(rows) -> str:
             "ms/step median | steps × runs |\n|---|---|---|---|---|---|---|---|---|---|---|")
     out = [head]
     for name, n, code, threads, z, t in rows:
-        label = "graindem" if code == "graindem" else f"LAMMPS {LAMMPS_STYLE[name]}"
+        label = {"graindem": "graindem", "LAMMPS": f"LAMMPS {LAMMPS_STYLE[name]}",
+                 "LIGGGHTS": f"LIGGGHTS {liggghts.STYLE[name]}"}[code]
         unit = "threads" if code == "graindem" else "MPI ranks"
         lo, med = t.ms_per_step()
         out.append(f"| {label} | {name} | {n} | {threads} ({unit}) | {z:.3f} | "
@@ -126,22 +143,35 @@ def table(rows) -> str:
 
 
 def ratios(rows) -> str:
+    """graindem against each peer in the rows (paired, median over median, best over best),
+    then every code's 1 → 2 speed-up."""
     by = {(r[0], r[1], r[2], r[3]): r[5] for r in rows}
-    out = ["| scene | N | threads | graindem / LAMMPS (paired) | (median / median) | "
-           "(best / best) |", "|---|---|---|---|---|---|"]
+    peers = [c for c in ("LAMMPS", "LIGGGHTS") if any(r[2] == c for r in rows)]
     scenes = sorted({(r[0], r[1]) for r in rows}, key=lambda s: (s[1], s[0]))
+    out = ["| scene | N | threads | "
+           + " | ".join(f"graindem / {c} (paired) | (median / median) | (best / best)"
+                        for c in peers) + " |",
+           "|---|---|---|" + "---|---|---|" * len(peers)]
     for name, n in scenes:
         for th in (1, 2):
-            g_, lmp = by[(name, n, "graindem", th)], by[(name, n, "LAMMPS", th)]
-            out.append(f"| {name} | {n} | {th} | {g_.paired(lmp):.2f} | "
-                       f"{g_.median / lmp.median:.2f} | {g_.best / lmp.best:.2f} |")
-    out += ["", "| scene | N | graindem 1→2 threads (paired / median ratio) | "
-            "LAMMPS 1→2 ranks (paired / median ratio) |", "|---|---|---|---|"]
+            g_ = by[(name, n, "graindem", th)]
+            cells = []
+            for c in peers:
+                o = by[(name, n, c, th)]
+                cells += [f"{g_.paired(o):.2f}", f"{g_.median / o.median:.2f}",
+                          f"{g_.best / o.best:.2f}"]
+            out.append(f"| {name} | {n} | {th} | " + " | ".join(cells) + " |")
+    codes = ["graindem", *peers]
+    unit = {"graindem": "threads", "LAMMPS": "ranks", "LIGGGHTS": "ranks"}
+    out += ["", "| scene | N | " + " | ".join(f"{c} 1→2 {unit[c]} (paired / median ratio)"
+                                            for c in codes) + " |",
+            "|---|---|" + "---|" * len(codes)]
     for name, n in scenes:
-        g1, g2 = by[(name, n, "graindem", 1)], by[(name, n, "graindem", 2)]
-        l1, l2 = by[(name, n, "LAMMPS", 1)], by[(name, n, "LAMMPS", 2)]
-        out.append(f"| {name} | {n} | {g2.paired(g1):.2f} / {g2.median / g1.median:.2f} | "
-                   f"{l2.paired(l1):.2f} / {l2.median / l1.median:.2f} |")
+        cells = []
+        for c in codes:
+            one, two = by[(name, n, c, 1)], by[(name, n, c, 2)]
+            cells.append(f"{two.paired(one):.2f} / {two.median / one.median:.2f}")
+        out.append(f"| {name} | {n} | " + " | ".join(cells) + " |")
     out += ["", "Paired: the median over repetitions of the ratio within one repetition, whose "
             "runs lie seconds apart; it cancels the host's drift over minutes, which the ratio "
             "of two medians does not."]
@@ -169,10 +199,14 @@ def main() -> None:
     ap.add_argument("--large-steps", type=int, default=1000, help="steps per run, N = 32768")
     ap.add_argument("--scenes", nargs="*", default=["S-Hertz:4096", "S-linear:4096",
                                                      "S-Hertz:32768"])
+    ap.add_argument("--liggghts", action="store_true",
+                    help="time LIGGGHTS as well (installed from the Debian package if absent)")
     ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
     args = ap.parse_args()
     if lammps_deck.lammps_executable() is None:
         install_lammps()
+    if args.liggghts and liggghts.executable() is None:
+        liggghts.install()
     machine = f"{report.machine()}. {report.ceiling_note()}"
     print(machine, flush=True)
     rows, statics, reps = [], [], []
@@ -181,20 +215,28 @@ def main() -> None:
             name, n = item.split(":")
             n = int(n)
             steps = args.steps if n <= 4096 else args.large_steps
-            r, s, k = run_scene(name, n, steps, args.reps, Path(tmp))
+            r, s, k = run_scene(name, n, steps, args.reps, Path(tmp), args.liggghts)
             rows += r
-            statics.append(f"- {name}, N = {n}: {s}")
+            statics += [f"- {name}, N = {n}: {line}" for line in s]
             reps.append(k)
+    ranks = "LAMMPS / LIGGGHTS" if args.liggghts else "LAMMPS"
+    order = ("graindem 1 thread, 2 threads, LAMMPS 1 rank, 2 ranks"
+             + (", LIGGGHTS 1 rank, 2 ranks" if args.liggghts else ""))
+    liggghts_note = (" LIGGGHTS 3.8.0 (Debian) on the same data file, with the same springs and "
+                     "its own Hertz dashpots (from a restitution of "
+                     f"{liggghts.RESTITUTION}; `benchmarks/liggghts.py`)."
+                     if args.liggghts else "")
     body = "\n".join([
-        "## graindem and LAMMPS side by side (`benchmarks/peers.py`)",
+        f"## {'graindem, LAMMPS and LIGGGHTS' if args.liggghts else 'graindem and LAMMPS'} "
+        "side by side (`benchmarks/peers.py`)",
         "",
-        f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles; graindem "
+        f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles;"
+        f"{liggghts_note} graindem "
         "release build. Particle-steps per second = N × steps / loop time, best / median / "
-        f"slowest of {args.reps} round-robin runs (graindem 1 thread, 2 threads, LAMMPS 1 rank, "
-        "2 ranks, then the same backwards, repeated). The machine is shared with other work: "
-        "only the ratios of one run are meaningful.",
+        f"slowest of {args.reps} round-robin runs ({order}, then the same backwards, repeated). "
+        "The machine is shared with other work: only the ratios of one run are meaningful.",
         "",
-        "Same static configuration in both codes before timing (contact pressure from the pair "
+        "Same static configuration in every code before timing (contact pressure from the pair "
         "virial, contacts = touching pairs):",
         "",
         *statics,
@@ -204,8 +246,8 @@ def main() -> None:
         ratios(rows),
         "",
         "Each repetition's cache-line round trip between the two cores, measured just before it, "
-        "with the 1 → 2 speed-ups of that repetition (graindem threads / LAMMPS ranks): the two "
-        "threads of one simulation share written data, the ranks exchange copies.",
+        f"with the 1 → 2 speed-ups of that repetition (graindem threads / {ranks} ranks): the "
+        "two threads of one simulation share written data, the ranks exchange copies.",
         "",
         *reps,
     ])

@@ -341,13 +341,15 @@ _LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d
 
 
 def parse_log(text: str) -> LammpsResult:
-    """Reads the thermo rows and loop timers of a log written by :func:`input_deck`'s script."""
+    """Reads the thermo rows and loop timers of a log written by :func:`input_deck`'s script
+    (or by a script with the same ``thermo_style`` in LIGGGHTS, whose header drops the ``c_``
+    of the compute and is indented)."""
     loops = []
     lines = text.splitlines()
     rows: list[ThermoRow] = []
     in_table = False
     for line in lines:
-        if line.startswith("Step c_pr"):
+        if line.split()[:2] in (["Step", "c_pr"], ["Step", "pr"]):
             in_table, rows = True, []
             continue
         m = _LOOP.match(line)
