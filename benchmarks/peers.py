@@ -1,4 +1,4 @@
-"""graindem against LAMMPS's classic granular styles (and LIGGGHTS) on the peers' scenes.
+"""graindem against LAMMPS's classic granular styles (and LIGGGHTS, Yade) on the peers' scenes.
 
 For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 4096 packing tiled
 2×2×2; see `packings.py`) the same static configuration is
@@ -8,13 +8,14 @@ For each scene (S-Hertz N = 4096, S-linear N = 4096, S-Hertz N = 32768 = the 409
    repeated — each with its own stepping-loop timer (graindem: wall time of `Simulation.run`,
    set-up and the first force evaluation excluded; LAMMPS: "Loop time"), with the cache-line
    round trip between the two cores measured before each repetition (`report.round_trip_ns`).
-With ``--liggghts`` LIGGGHTS 1 and 2 ranks join the round-robin on the same data file
-(`liggghts.py`: the same springs, its own Hertz dashpots) and get a column of their own. The
-table goes into the `peers` section of BENCHMARKS.md. The machine is shared, so only the ratios
-of one run mean anything.
+With ``--liggghts`` LIGGGHTS on 1 and 2 ranks joins the round-robin on the same data file
+(`liggghts.py`), with ``--yade`` Yade on 1 and 2 threads (`yade_peer.py`); both have the same
+springs and their own Hertz dashpots, and get columns of their own. The table goes into the
+`peers` section of BENCHMARKS.md. The machine is shared, so only the ratios of one run mean
+anything.
 
     python benchmarks/peers.py [--reps 3] [--steps 5000] [--large-steps 1000] [--scenes ...]
-                               [--liggghts]
+                               [--liggghts] [--yade]
 """
 
 from __future__ import annotations
@@ -32,10 +33,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import liggghts  # noqa: E402
 import packings  # noqa: E402
 import report  # noqa: E402
+import yade_peer  # noqa: E402
 
 from graindem.io import lammps_deck  # noqa: E402
 
 LAMMPS_STYLE = {"S-Hertz": "gran/hertz/history", "S-linear": "gran/hooke"}
+
+STYLE = {"LAMMPS": LAMMPS_STYLE, "LIGGGHTS": liggghts.STYLE, "Yade": yade_peer.STYLE}
+"""Each peer's contact model per scene, as the tables name it."""
+
+UNIT = {"graindem": "threads", "LAMMPS": "MPI ranks", "LIGGGHTS": "MPI ranks",
+        "Yade": "OpenMP threads"}
+"""What each code's 1 and 2 count."""
 
 
 def graindem_time(p: packings.Packing, spec: packings.SceneSpec, threads: int, steps: int
@@ -49,11 +58,10 @@ def graindem_time(p: packings.Packing, spec: packings.SceneSpec, threads: int, s
     return seconds, 2.0 * len(sim.contacts()["i"]) / p.n
 
 
-def peer_time(deck: lammps_deck.Deck, run, ranks: int) -> tuple[float, float]:
-    """(loop seconds, contacts per particle at the end) of ``deck`` run by ``run`` (LAMMPS's or
-    LIGGGHTS's) on ``ranks`` MPI ranks."""
-    res = run(deck, ranks=ranks, timeout=3600)
-    loop = res.timed
+def peer_time(run, workers: int) -> tuple[float, float]:
+    """(loop seconds, contacts per particle at the end) of a peer's ``run`` on ``workers`` ranks
+    or threads."""
+    loop = run(workers).timed
     return loop.seconds, 2.0 * loop.rows[-1].contacts / loop.atoms
 
 
@@ -67,7 +75,24 @@ def compare_static(sim, res: lammps_deck.LammpsResult, peer: str = "LAMMPS") -> 
     return line
 
 
-def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, with_liggghts: bool
+def peer_runs(name: str, spec: packings.SceneSpec, sim, deck: lammps_deck.Deck,
+              peers: list[str], steps: int) -> dict:
+    """For each of ``peers``, a function of the rank or thread count that runs the scene of
+    ``sim`` (written as ``deck``) there."""
+    runs = {}
+    for peer in peers:
+        if peer == "LAMMPS":
+            runs[peer] = lambda k: lammps_deck.run(deck, ranks=k, timeout=3600)
+        elif peer == "LIGGGHTS":
+            script = liggghts.write(name, spec, deck, dt=sim.dt, skin=sim.skin, steps=steps)
+            runs[peer] = lambda k, d=script: liggghts.run(d, k)
+        else:
+            script = yade_peer.write(name, spec, sim, deck.directory / "yade", steps=steps)
+            runs[peer] = lambda k, d=script: yade_peer.run(d, k)
+    return runs
+
+
+def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, peers: list[str]
               ) -> tuple[list, list[str], str]:
     """The scene's rows, its static comparisons (one line per peer) and its repetitions."""
     spec = packings.S_HERTZ if name == "S-Hertz" else packings.S_LINEAR
@@ -80,13 +105,9 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, with_ligg
     print(f"{name} N = {n}: φ = {p.volume_fraction():.4f}, {deck.pair_style.command()}",
           flush=True)
     statics = [compare_static(sim, lammps_deck.run(deck, timeout=600))]
-    codes = ["graindem", "LAMMPS"]
-    decks = {"LAMMPS": (deck, lammps_deck.run)}
-    if with_liggghts:
-        peer = liggghts.write(name, spec, deck, dt=sim.dt, skin=sim.skin, steps=steps)
-        decks["LIGGGHTS"] = (peer, liggghts.run)
-        statics.append(compare_static(sim, liggghts.run(peer, 1, timeout=600), "LIGGGHTS"))
-        codes.append("LIGGGHTS")
+    runs = peer_runs(name, spec, sim, deck, peers, steps)
+    statics += [compare_static(sim, runs[peer](1), peer) for peer in peers if peer != "LAMMPS"]
+    codes = ["graindem", *peers]
     del sim
     configs = [(code, th) for code in codes for th in (1, 2)]
     seconds: dict[tuple[str, int], list[float]] = {c: [] for c in configs}
@@ -102,7 +123,7 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, with_ligg
             if code == "graindem":
                 s, zz = graindem_time(p, spec, threads, steps)
             else:
-                s, zz = peer_time(*decks[code], threads)
+                s, zz = peer_time(runs[code], threads)
             seconds[(code, threads)].append(s)
             z[(code, threads)].append(zz)
             print(f"  rep {rep + 1} {code:8s} {threads} thread(s): {n * steps / s / 1e6:7.2f} M "
@@ -131,11 +152,9 @@ def table(rows) -> str:
             "ms/step median | steps × runs |\n|---|---|---|---|---|---|---|---|---|---|---|")
     out = [head]
     for name, n, code, threads, z, t in rows:
-        label = {"graindem": "graindem", "LAMMPS": f"LAMMPS {LAMMPS_STYLE[name]}",
-                 "LIGGGHTS": f"LIGGGHTS {liggghts.STYLE[name]}"}[code]
-        unit = "threads" if code == "graindem" else "MPI ranks"
+        label = code if code == "graindem" else f"{code} {STYLE[code][name]}"
         lo, med = t.ms_per_step()
-        out.append(f"| {label} | {name} | {n} | {threads} ({unit}) | {z:.3f} | "
+        out.append(f"| {label} | {name} | {n} | {threads} ({UNIT[code]}) | {z:.3f} | "
                    f"{report.mega(t.best)} | {report.mega(t.median)} | "
                    f"{report.mega(t.slowest)} | {lo:.3f} | {med:.3f} | "
                    f"{t.steps} x {len(t.seconds)} |")
@@ -146,7 +165,7 @@ def ratios(rows) -> str:
     """graindem against each peer in the rows (paired, median over median, best over best),
     then every code's 1 → 2 speed-up."""
     by = {(r[0], r[1], r[2], r[3]): r[5] for r in rows}
-    peers = [c for c in ("LAMMPS", "LIGGGHTS") if any(r[2] == c for r in rows)]
+    peers = [c for c in STYLE if any(r[2] == c for r in rows)]
     scenes = sorted({(r[0], r[1]) for r in rows}, key=lambda s: (s[1], s[0]))
     out = ["| scene | N | threads | "
            + " | ".join(f"graindem / {c} (paired) | (median / median) | (best / best)"
@@ -162,8 +181,7 @@ def ratios(rows) -> str:
                           f"{g_.best / o.best:.2f}"]
             out.append(f"| {name} | {n} | {th} | " + " | ".join(cells) + " |")
     codes = ["graindem", *peers]
-    unit = {"graindem": "threads", "LAMMPS": "ranks", "LIGGGHTS": "ranks"}
-    out += ["", "| scene | N | " + " | ".join(f"{c} 1→2 {unit[c]} (paired / median ratio)"
+    out += ["", "| scene | N | " + " | ".join(f"{c} 1→2 {UNIT[c]} (paired / median ratio)"
                                             for c in codes) + " |",
             "|---|---|" + "---|" * len(codes)]
     for name, n in scenes:
@@ -192,6 +210,33 @@ def install_lammps() -> None:
         sys.exit("LAMMPS was installed but `lmp` is still not on PATH")
 
 
+NOTE = {
+    "LIGGGHTS": "LIGGGHTS 3.8.0 (Debian) on the same data file, with the same springs and its "
+                f"own Hertz dashpots (from a restitution of {liggghts.RESTITUTION}; "
+                "`benchmarks/liggghts.py`).",
+    "Yade": "Yade 2023.02a (Debian) on the same packing, with the same springs and its own Hertz "
+            f"dashpots (from a restitution of {yade_peer.RESTITUTION}; `benchmarks/yade_peer.py`;"
+            " stress by Love–Weber, `utils.getStress`).",
+}
+"""What the section's head says of each optional peer."""
+
+
+def install(peer: str) -> None:
+    """Installs ``peer`` from its Debian package when it is absent."""
+    if peer == "LAMMPS" and lammps_deck.lammps_executable() is None:
+        install_lammps()
+    elif peer == "LIGGGHTS" and liggghts.executable() is None:
+        liggghts.install()
+    elif peer == "Yade" and yade_peer.executable() is None:
+        yade_peer.install()
+
+
+def heading(peers: list[str]) -> str:
+    """'graindem and LAMMPS', 'graindem, LAMMPS and Yade', ..."""
+    codes = ["graindem", *peers]
+    return " and ".join(codes) if len(codes) == 2 else ", ".join(codes[:-1]) + " and " + codes[-1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--reps", type=int, default=3)
@@ -201,12 +246,13 @@ def main() -> None:
                                                      "S-Hertz:32768"])
     ap.add_argument("--liggghts", action="store_true",
                     help="time LIGGGHTS as well (installed from the Debian package if absent)")
+    ap.add_argument("--yade", action="store_true",
+                    help="time Yade as well (installed from the Debian package if absent)")
     ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
     args = ap.parse_args()
-    if lammps_deck.lammps_executable() is None:
-        install_lammps()
-    if args.liggghts and liggghts.executable() is None:
-        liggghts.install()
+    peers = ["LAMMPS", *(["LIGGGHTS"] if args.liggghts else []), *(["Yade"] if args.yade else [])]
+    for peer in peers:
+        install(peer)
     machine = f"{report.machine()}. {report.ceiling_note()}"
     print(machine, flush=True)
     rows, statics, reps = [], [], []
@@ -215,26 +261,22 @@ def main() -> None:
             name, n = item.split(":")
             n = int(n)
             steps = args.steps if n <= 4096 else args.large_steps
-            r, s, k = run_scene(name, n, steps, args.reps, Path(tmp), args.liggghts)
+            r, s, k = run_scene(name, n, steps, args.reps, Path(tmp), peers)
             rows += r
             statics += [f"- {name}, N = {n}: {line}" for line in s]
             reps.append(k)
-    ranks = "LAMMPS / LIGGGHTS" if args.liggghts else "LAMMPS"
-    order = ("graindem 1 thread, 2 threads, LAMMPS 1 rank, 2 ranks"
-             + (", LIGGGHTS 1 rank, 2 ranks" if args.liggghts else ""))
-    liggghts_note = (" LIGGGHTS 3.8.0 (Debian) on the same data file, with the same springs and "
-                     "its own Hertz dashpots (from a restitution of "
-                     f"{liggghts.RESTITUTION}; `benchmarks/liggghts.py`)."
-                     if args.liggghts else "")
+    order = ", ".join(["graindem 1 thread, 2 threads",
+                       *(f"{p} 1 {UNIT[p].split()[-1][:-1]}, 2 {UNIT[p].split()[-1]}"
+                         for p in peers)])
     body = "\n".join([
-        f"## {'graindem, LAMMPS and LIGGGHTS' if args.liggghts else 'graindem and LAMMPS'} "
-        "side by side (`benchmarks/peers.py`)",
+        f"## {heading(peers)} side by side (`benchmarks/peers.py`)",
         "",
-        f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles;"
-        f"{liggghts_note} graindem "
-        "release build. Particle-steps per second = N × steps / loop time, best / median / "
-        f"slowest of {args.reps} round-robin runs ({order}, then the same backwards, repeated). "
-        "The machine is shared with other work: only the ratios of one run are meaningful.",
+        f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles; "
+        + "".join(f"{NOTE[p]} " for p in peers if p in NOTE)
+        + "graindem release build. Particle-steps per second = N × steps / loop time, best / "
+        f"median / slowest of {args.reps} round-robin runs ({order}, then the same backwards, "
+        "repeated). The machine is shared with other work: only the ratios of one run are "
+        "meaningful.",
         "",
         "Same static configuration in every code before timing (contact pressure from the pair "
         "virial, contacts = touching pairs):",
@@ -246,8 +288,9 @@ def main() -> None:
         ratios(rows),
         "",
         "Each repetition's cache-line round trip between the two cores, measured just before it, "
-        f"with the 1 → 2 speed-ups of that repetition (graindem threads / {ranks} ranks): the "
-        "two threads of one simulation share written data, the ranks exchange copies.",
+        "with the 1 → 2 speed-ups of that repetition (graindem threads / "
+        + " / ".join(f"{p} {UNIT[p].split()[-1]}" for p in peers)
+        + "): the two threads of one simulation share written data, MPI ranks exchange copies.",
         "",
         *reps,
     ])
