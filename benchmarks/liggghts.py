@@ -20,8 +20,8 @@ round-off (printed by `peers.py`); the runs then differ only by the Hertz dashpo
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
+
+import report
 
 from graindem.io import lammps_deck
 
@@ -40,16 +40,7 @@ def executable() -> str | None:
 
 def install() -> None:
     """Installs LIGGGHTS and Open MPI from the Debian packages, or exits saying why."""
-    print("LIGGGHTS is absent: installing the Debian packages liggghts and openmpi-bin",
-          flush=True)
-    for cmd in (["apt-get", "update", "-qq"],
-                ["apt-get", "install", "-y", "-qq", "liggghts", "openmpi-bin"]):
-        try:
-            subprocess.run(cmd, check=True)
-        except (OSError, subprocess.CalledProcessError) as e:
-            sys.exit(f"LIGGGHTS could not be installed ({' '.join(cmd)}: {e})")
-    if executable() is None:
-        sys.exit(f"LIGGGHTS was installed but `{EXECUTABLE}` is still not on PATH")
+    report.install_debian("LIGGGHTS", ["liggghts", "openmpi-bin"], executable)
 
 
 def _g(x: float) -> str:
@@ -105,12 +96,7 @@ def input_script(scene: str, spec, deck: lammps_deck.Deck, *, dt: float, skin: f
         "fix integrate all nve/sphere",
         "compute kinetic all temp",
         "compute pr all pressure kinetic pair",
-        "compute touch all contact/atom",
-        "compute ntouch all reduce sum c_touch",
-        "variable contacts equal c_ntouch/2",
-        "thermo_style custom step c_pr c_pr[1] c_pr[2] c_pr[3] c_pr[4] c_pr[5] c_pr[6] "
-        "v_contacts ke",
-        "thermo_modify format float %.17g norm no",
+        *lammps_deck.THERMO_LINES,
         "thermo 1",
         "run 0",
         f"thermo {max(steps, 1)}",

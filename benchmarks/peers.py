@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -197,17 +196,8 @@ def ratios(rows) -> str:
 
 
 def install_lammps() -> None:
-    """Installs LAMMPS and Open MPI from the Debian packages (``apt-get``), or exits saying why."""
-    print("LAMMPS (lmp) is absent: installing the Debian packages lammps and openmpi-bin",
-          flush=True)
-    for cmd in (["apt-get", "update", "-qq"],
-                ["apt-get", "install", "-y", "-qq", "lammps", "openmpi-bin"]):
-        try:
-            subprocess.run(cmd, check=True)
-        except (OSError, subprocess.CalledProcessError) as e:
-            sys.exit(f"LAMMPS could not be installed ({' '.join(cmd)}: {e})")
-    if lammps_deck.lammps_executable() is None:
-        sys.exit("LAMMPS was installed but `lmp` is still not on PATH")
+    """Installs LAMMPS and Open MPI from the Debian packages, or exits saying why."""
+    report.install_debian("LAMMPS", ["lammps", "openmpi-bin"], lammps_deck.lammps_executable)
 
 
 NOTE = {

@@ -1,5 +1,6 @@
-"""Shared pieces of the benchmark scripts: the machine, timing statistics, and writing a script's
-section of ``BENCHMARKS.md`` (between ``<!-- name:begin -->`` and ``<!-- name:end -->``)."""
+"""Shared pieces of the benchmark scripts: the machine, timing statistics, installing a peer code
+from Debian, and writing a script's section of ``BENCHMARKS.md`` (between
+``<!-- name:begin -->`` and ``<!-- name:end -->``)."""
 
 from __future__ import annotations
 
@@ -13,11 +14,25 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARKS_MD = ROOT / "BENCHMARKS.md"
+
+
+def install_debian(name: str, packages: list[str], found: Callable[[], str | None]) -> None:
+    """Installs ``packages`` with apt-get when ``name`` is absent (``found()`` gives its path
+    or None), or exits saying why."""
+    print(f"{name} is absent: installing the Debian packages {' '.join(packages)}", flush=True)
+    for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", *packages]):
+        try:
+            subprocess.run(cmd, check=True)
+        except (OSError, subprocess.CalledProcessError) as e:
+            sys.exit(f"{name} could not be installed ({' '.join(cmd)}: {e})")
+    if found() is None:
+        sys.exit(f"{name} was installed but is still not on PATH")
 
 
 def machine() -> str:

@@ -25,10 +25,10 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+import report
 
 from graindem.io import lammps_deck
 
@@ -102,14 +102,7 @@ def executable() -> str | None:
 
 def install() -> None:
     """Installs Yade from the Debian package, or exits saying why."""
-    print("Yade is absent: installing the Debian package yade", flush=True)
-    for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", "yade"]):
-        try:
-            subprocess.run(cmd, check=True)
-        except (OSError, subprocess.CalledProcessError) as e:
-            sys.exit(f"Yade could not be installed ({' '.join(cmd)}: {e})")
-    if executable() is None:
-        sys.exit(f"Yade was installed but `{EXECUTABLE}` is still not on PATH")
+    report.install_debian("Yade", ["yade"], executable)
 
 
 def parameters(scene: str, spec, *, dt: float, skin: float, steps: int) -> dict:

@@ -273,6 +273,17 @@ def data_file(sim) -> str:
     return "\n".join(lines) + "\n"
 
 
+THERMO_LINES = (
+    "compute touch all contact/atom",
+    "compute ntouch all reduce sum c_touch",
+    "variable contacts equal c_ntouch/2",
+    "thermo_style custom step c_pr c_pr[1] c_pr[2] c_pr[3] c_pr[4] c_pr[5] c_pr[6] v_contacts ke",
+    "thermo_modify format float %.17g norm no",
+)
+"""The contact count and the thermo table :func:`parse_log` reads, after a pressure compute
+``pr`` of the pair virial (LAMMPS and LIGGGHTS alike)."""
+
+
 def input_deck(sim, style: PairStyle, *, data_name: str, steps: int = 0,
                thermo_every: int | None = None) -> str:
     """The input script: reads ``data_name``, prints the contact pressure and contact count of
@@ -305,12 +316,7 @@ def input_deck(sim, style: PairStyle, *, data_name: str, steps: int = 0,
         lines.append(f"fix background all viscous {_f(sim.background_damping)}")
     lines += [
         "compute pr all pressure NULL pair",
-        "compute touch all contact/atom",
-        "compute ntouch all reduce sum c_touch",
-        "variable contacts equal c_ntouch/2",
-        "thermo_style custom step c_pr c_pr[1] c_pr[2] c_pr[3] c_pr[4] c_pr[5] c_pr[6] "
-        "v_contacts ke",
-        "thermo_modify format float %.17g norm no",
+        *THERMO_LINES,
         "thermo 1",
         "run 0",
     ]
