@@ -20,6 +20,7 @@ round-off (printed by `peers.py`); the runs then differ only by the Hertz dashpo
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable
 
 import report
 
@@ -31,6 +32,13 @@ RESTITUTION = 0.9
 
 STYLE = {"S-Hertz": "gran hertz/history", "S-linear": "gran hooke/stiffness"}
 """The pair model of each scene, as the benchmark's tables name it."""
+
+WORKERS = "MPI ranks"
+"""What the benchmark's 1 and 2 count."""
+
+NOTE = ("LIGGGHTS 3.8.0 (Debian) on the same data file, with the same springs and its own Hertz "
+        f"dashpots (from a restitution of {RESTITUTION}; `benchmarks/liggghts.py`).")
+"""What the benchmark's section says of this peer."""
 
 
 def executable() -> str | None:
@@ -117,3 +125,11 @@ def run(deck: lammps_deck.Deck, ranks: int, timeout: float = 3600
         ) -> lammps_deck.LammpsResult:
     """Runs a deck written by :func:`write` with ``ranks`` MPI ranks."""
     return lammps_deck.run(deck, ranks=ranks, lmp=EXECUTABLE, timeout=timeout)
+
+
+def runner(scene: str, spec, sim, deck: lammps_deck.Deck, steps: int
+           ) -> Callable[[int], lammps_deck.LammpsResult]:
+    """Writes the script of ``scene`` (the state of ``sim``, written as ``deck``); returns the
+    function of the rank count that runs it."""
+    script = write(scene, spec, deck, dt=sim.dt, skin=sim.skin, steps=steps)
+    return lambda ranks: run(script, ranks)

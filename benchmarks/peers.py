@@ -38,11 +38,14 @@ from graindem.io import lammps_deck  # noqa: E402
 
 LAMMPS_STYLE = {"S-Hertz": "gran/hertz/history", "S-linear": "gran/hooke"}
 
-STYLE = {"LAMMPS": LAMMPS_STYLE, "LIGGGHTS": liggghts.STYLE, "Yade": yade_peer.STYLE}
+OPTIONAL = {"LIGGGHTS": liggghts, "Yade": yade_peer}
+"""The peers timed on request; each module gives `STYLE`, `WORKERS`, `NOTE`, `executable`,
+`install` and `runner`."""
+
+STYLE = {"LAMMPS": LAMMPS_STYLE, **{p: m.STYLE for p, m in OPTIONAL.items()}}
 """Each peer's contact model per scene, as the tables name it."""
 
-UNIT = {"graindem": "threads", "LAMMPS": "MPI ranks", "LIGGGHTS": "MPI ranks",
-        "Yade": "OpenMP threads"}
+UNIT = {"graindem": "threads", "LAMMPS": "MPI ranks", **{p: m.WORKERS for p, m in OPTIONAL.items()}}
 """What each code's 1 and 2 count."""
 
 
@@ -78,17 +81,9 @@ def peer_runs(name: str, spec: packings.SceneSpec, sim, deck: lammps_deck.Deck,
               peers: list[str], steps: int) -> dict:
     """For each of ``peers``, a function of the rank or thread count that runs the scene of
     ``sim`` (written as ``deck``) there."""
-    runs = {}
-    for peer in peers:
-        if peer == "LAMMPS":
-            runs[peer] = lambda k: lammps_deck.run(deck, ranks=k, timeout=3600)
-        elif peer == "LIGGGHTS":
-            script = liggghts.write(name, spec, deck, dt=sim.dt, skin=sim.skin, steps=steps)
-            runs[peer] = lambda k, d=script: liggghts.run(d, k)
-        else:
-            script = yade_peer.write(name, spec, sim, deck.directory / "yade", steps=steps)
-            runs[peer] = lambda k, d=script: yade_peer.run(d, k)
-    return runs
+    runs = {peer: OPTIONAL[peer].runner(name, spec, sim, deck, steps)
+            for peer in peers if peer in OPTIONAL}
+    return {"LAMMPS": lambda k: lammps_deck.run(deck, ranks=k, timeout=3600), **runs}
 
 
 def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, peers: list[str]
@@ -200,25 +195,13 @@ def install_lammps() -> None:
     report.install_debian("LAMMPS", ["lammps", "openmpi-bin"], lammps_deck.lammps_executable)
 
 
-NOTE = {
-    "LIGGGHTS": "LIGGGHTS 3.8.0 (Debian) on the same data file, with the same springs and its "
-                f"own Hertz dashpots (from a restitution of {liggghts.RESTITUTION}; "
-                "`benchmarks/liggghts.py`).",
-    "Yade": "Yade 2023.02a (Debian) on the same packing, with the same springs and its own Hertz "
-            f"dashpots (from a restitution of {yade_peer.RESTITUTION}; `benchmarks/yade_peer.py`;"
-            " stress by Love–Weber, `utils.getStress`).",
-}
-"""What the section's head says of each optional peer."""
-
-
 def install(peer: str) -> None:
     """Installs ``peer`` from its Debian package when it is absent."""
-    if peer == "LAMMPS" and lammps_deck.lammps_executable() is None:
-        install_lammps()
-    elif peer == "LIGGGHTS" and liggghts.executable() is None:
-        liggghts.install()
-    elif peer == "Yade" and yade_peer.executable() is None:
-        yade_peer.install()
+    if peer == "LAMMPS":
+        if lammps_deck.lammps_executable() is None:
+            install_lammps()
+    elif OPTIONAL[peer].executable() is None:
+        OPTIONAL[peer].install()
 
 
 def heading(peers: list[str]) -> str:
@@ -255,14 +238,12 @@ def main() -> None:
             rows += r
             statics += [f"- {name}, N = {n}: {line}" for line in s]
             reps.append(k)
-    order = ", ".join(["graindem 1 thread, 2 threads",
-                       *(f"{p} 1 {UNIT[p].split()[-1][:-1]}, 2 {UNIT[p].split()[-1]}"
-                         for p in peers)])
+    order = ", ".join(f"{c} 1 and 2 {UNIT[c]}" for c in ["graindem", *peers])
     body = "\n".join([
         f"## {heading(peers)} side by side (`benchmarks/peers.py`)",
         "",
         f"Machine: {machine}. LAMMPS 29Sep2021 (Debian), classic granular styles; "
-        + "".join(f"{NOTE[p]} " for p in peers if p in NOTE)
+        + "".join(f"{OPTIONAL[p].NOTE} " for p in peers if p in OPTIONAL)
         + "graindem release build. Particle-steps per second = N × steps / loop time, best / "
         f"median / slowest of {args.reps} round-robin runs ({order}, then the same backwards, "
         "repeated). The machine is shared with other work: only the ratios of one run are "
@@ -278,8 +259,8 @@ def main() -> None:
         ratios(rows),
         "",
         "Each repetition's cache-line round trip between the two cores, measured just before it, "
-        "with the 1 → 2 speed-ups of that repetition (graindem threads / "
-        + " / ".join(f"{p} {UNIT[p].split()[-1]}" for p in peers)
+        "with the 1 → 2 speed-ups of that repetition ("
+        + " / ".join(f"{c} {UNIT[c]}" for c in ["graindem", *peers])
         + "): the two threads of one simulation share written data, MPI ranks exchange copies.",
         "",
         *reps,

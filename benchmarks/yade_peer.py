@@ -25,6 +25,7 @@ import json
 import os
 import shutil
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,14 @@ RESTITUTION = 0.9
 
 STYLE = {"S-Hertz": "FrictMat Mindlin", "S-linear": "ViscElMat"}
 """The contact model of each scene, as the benchmark's tables name it."""
+
+WORKERS = "OpenMP threads"
+"""What the benchmark's 1 and 2 count."""
+
+NOTE = ("Yade 2023.02a (Debian) on the same packing, with the same springs and its own Hertz "
+        f"dashpots (from a restitution of {RESTITUTION}; `benchmarks/yade_peer.py`; stress by "
+        "Love–Weber, `utils.getStress`).")
+"""What the benchmark's section says of this peer."""
 
 MARK = "GRAINDEM_PEER "
 
@@ -165,3 +174,11 @@ def run(script: Path, threads: int, timeout: float = 3600) -> lammps_deck.Lammps
         raise RuntimeError(f"Yade failed ({out.returncode}): {out.stdout[-2000:]}"
                            f"{out.stderr[-2000:]}")
     return parse_output(out.stdout, threads, params["steps"])
+
+
+def runner(scene: str, spec, sim, deck: lammps_deck.Deck, steps: int
+           ) -> Callable[[int], lammps_deck.LammpsResult]:
+    """Writes the script of ``scene`` (the state of ``sim``) beside ``deck``; returns the
+    function of the thread count that runs it."""
+    script = write(scene, spec, sim, deck.directory / "yade", steps=steps)
+    return lambda threads: run(script, threads)
