@@ -190,16 +190,13 @@ def ratios(rows) -> str:
     return "\n".join(out)
 
 
-def install_lammps() -> None:
-    """Installs LAMMPS and Open MPI from the Debian packages, or exits saying why."""
-    report.install_debian("LAMMPS", ["lammps", "openmpi-bin"], lammps_deck.lammps_executable)
-
-
 def install(peer: str) -> None:
-    """Installs ``peer`` from its Debian package when it is absent."""
+    """Installs ``peer`` from its Debian package when it is absent (LAMMPS with Open MPI), or
+    exits saying why."""
     if peer == "LAMMPS":
         if lammps_deck.lammps_executable() is None:
-            install_lammps()
+            report.install_debian("LAMMPS", ["lammps", "openmpi-bin"],
+                                  lammps_deck.lammps_executable)
     elif OPTIONAL[peer].executable() is None:
         OPTIONAL[peer].install()
 
