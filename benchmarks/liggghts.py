@@ -60,9 +60,8 @@ def _model(scene: str, spec, style: lammps_deck.PairStyle) -> list[str]:
     prop = "fix {} all property/global {} {} {}"
     if scene == "S-Hertz":
         mat = spec.material
-        young = 2.0 * mat.shear_modulus * (1.0 + mat.poisson)
         return [
-            prop.format("m1", "youngsModulus", "peratomtype", _g(young)),
+            prop.format("m1", "youngsModulus", "peratomtype", _g(mat.youngs_modulus)),
             prop.format("m2", "poissonsRatio", "peratomtype", _g(mat.poisson)),
             prop.format("m3", "coefficientRestitution", "peratomtypepair 1", _g(RESTITUTION)),
             prop.format("m4", "coefficientFriction", "peratomtypepair 1", _g(mat.friction)),

@@ -67,7 +67,7 @@ def peer_time(run, workers: int) -> tuple[float, float]:
     return loop.seconds, 2.0 * loop.rows[-1].contacts / loop.atoms
 
 
-def compare_static(sim, res: lammps_deck.LammpsResult, peer: str = "LAMMPS") -> str:
+def compare_static(sim, res: lammps_deck.LammpsResult, peer: str) -> str:
     p_g, c_g = sim.pressure(), len(sim.contacts()["i"])
     row = res.initial
     line = (f"pressure graindem {p_g:.12e} Pa, {peer} {row.pressure:.12e} Pa, relative "
@@ -98,9 +98,8 @@ def run_scene(name: str, n: int, steps: int, reps: int, workdir: Path, peers: li
     assert deck.pair_style.style == LAMMPS_STYLE[name], deck.pair_style
     print(f"{name} N = {n}: φ = {p.volume_fraction():.4f}, {deck.pair_style.command()}",
           flush=True)
-    statics = [compare_static(sim, lammps_deck.run(deck, timeout=600))]
     runs = peer_runs(name, spec, sim, deck, peers, steps)
-    statics += [compare_static(sim, runs[peer](1), peer) for peer in peers if peer != "LAMMPS"]
+    statics = [compare_static(sim, runs[peer](1), peer) for peer in peers]
     codes = ["graindem", *peers]
     del sim
     configs = [(code, th) for code in codes for th in (1, 2)]

@@ -119,8 +119,8 @@ def parameters(scene: str, spec, *, dt: float, skin: float, steps: int) -> dict:
     mat = spec.material
     common = {"dt": dt, "skin": skin, "steps": steps, "density": mat.density, "mark": MARK}
     if scene == "S-Hertz":
-        return {**common, "model": "hertz", "young": 2.0 * mat.shear_modulus * (1.0 + mat.poisson),
-                "poisson": mat.poisson, "friction": mat.friction, "restitution": RESTITUTION}
+        return {**common, "model": "hertz", "young": mat.youngs_modulus, "poisson": mat.poisson,
+                "friction": mat.friction, "restitution": RESTITUTION}
     if scene == "S-linear":
         if mat.friction != 0.0:
             raise ValueError(f"scene: S-linear is frictionless, not μ = {mat.friction}")
