@@ -22,8 +22,8 @@
 //! well (measurements in `docs/decisions.md`).
 
 use super::{
-    at, branch, kinematics, prefetch_partner, relative_overlap, settle, Block, ForceInputs,
-    PassSummary, SlotWriter,
+    at, branch, kinematics, prefetch_partner, relative_overlap, settle, Block, BlockShares,
+    ForceInputs, PassSummary, SlotWriter,
 };
 use crate::contact::geometry::ContactGeometry;
 use crate::contact::pair::{self, Kinematics};
@@ -38,9 +38,10 @@ use crate::neighbor::{Entry, NeighborList};
 /// Intel one, four to sixteen ran alike (`docs/decisions.md`).
 pub const LANES: usize = 16;
 
-/// How many pairs ahead of those it reads the lane reader asks for a partner's data and mirror
-/// slot, when the pass prefetches: after each batch, the partners of the pairs this far on in
-/// the block's reading order. A pair's partner is mostly a near neighbour in the internal order,
+/// How many pairs ahead of those it reads the lane reader asks for a partner's data and the
+/// lines its share is added to (mirror slot, or force and torque in the block), when the pass
+/// prefetches: after each batch, the partners of the pairs this far on in the block's reading
+/// order. A pair's partner is mostly a near neighbour in the internal order,
 /// but beyond the caches it has not yet been read as an owner, so its lines come from memory.
 /// Counting pairs instead of walking the rows eight particles ahead (the earlier way, which
 /// prefetched the same lines) needs no loop over the rows: S-Hertz on one thread ran in 0.94 of
@@ -369,6 +370,7 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         prefetching,
         prefetched: 0,
         single: inp.table.n_materials() == 1,
+        shares: block.shares(),
         worst: 0.0,
         spare: [Vec3::zeros(); 2],
     };
@@ -447,6 +449,8 @@ struct Reader<'l> {
     prefetched: usize,
     /// Whether the scene has one material (its parameters are set in every lane once).
     single: bool,
+    /// Where the pairs add the shares of partners in the block, for prefetching.
+    shares: BlockShares,
     /// The largest relative overlap of coincident centres met so far (see `own_pairs`).
     worst: f64,
     /// Where the sums of a particle not yet finished go (nothing reads it).
@@ -470,7 +474,7 @@ impl Reader<'_> {
         }
     }
 
-    /// Prefetches the partners and mirror slots of the pairs `ks` (in the reading order).
+    /// Prefetches the partners of the pairs `ks` (in the reading order) and where their shares go.
     #[inline(always)]
     fn prefetch<T: TangentialLaw, const PREDICTED: bool>(
         &self,
@@ -480,7 +484,7 @@ impl Reader<'_> {
     ) {
         for k in ks {
             let e = at(self.entries, self.entry(k));
-            prefetch_partner::<T, PREDICTED>(inp, slots, e, self.single);
+            prefetch_partner::<T, PREDICTED>(inp, slots, self.shares, e, self.single);
         }
     }
 

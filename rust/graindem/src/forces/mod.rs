@@ -257,10 +257,13 @@ impl SlotWriter {
         }
     }
 
-    /// Prefetches the cache line of slot `at`.
+    /// Prefetches the cache lines of slot `at`: a slot of 24 or 48 bytes straddles two lines in
+    /// a quarter or a half of the cases.
     #[inline(always)]
     fn prefetch(self, at: usize) {
-        prefetch_line(self.ptr.wrapping_add(at * self.stride));
+        let first = self.ptr.wrapping_add(at * self.stride);
+        prefetch_line(first);
+        prefetch_line(first.wrapping_add(self.stride).cast::<u8>().wrapping_sub(1));
     }
 
     /// Writes the force (and, with a stride of 2, the torque) of slot `at`.
@@ -299,35 +302,49 @@ fn prefetch_line<T>(p: *const T) {
     let _ = p;
 }
 
-/// [`prefetch_line`] of `v[i]`.
+/// Prefetches every cache line of `*p`: that of its first byte and, for a type wider than its
+/// alignment, that of its last. A `Vec3` is 24 bytes aligned on 8, so one in four straddles two
+/// lines; fetching only the first left those waiting on memory for their last component
+/// (`docs/decisions.md`, "Both lines of a partner's vectors").
 #[inline(always)]
-fn prefetch<T>(v: &[T], i: usize) {
-    prefetch_line(v.as_ptr().wrapping_add(i));
+fn prefetch_lines<T>(p: *const T) {
+    prefetch_line(p);
+    if std::mem::size_of::<T>() > std::mem::align_of::<T>() {
+        prefetch_line(p.cast::<u8>().wrapping_add(std::mem::size_of::<T>() - 1));
+    }
 }
 
-/// Prefetches what [`own_pairs`] will read of the partners of particle `a` and the mirror slots
-/// it will write.
+/// [`prefetch_lines`] of `v[i]`.
+#[inline(always)]
+fn prefetch<T>(v: &[T], i: usize) {
+    prefetch_lines(v.as_ptr().wrapping_add(i));
+}
+
+/// Prefetches what [`own_pairs`] will read of the partners of particle `a` and where it will
+/// add their shares.
 #[inline(always)]
 fn prefetch_partners<T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     list: &NeighborList,
     slots: SlotWriter,
+    shares: BlockShares,
     a: usize,
 ) {
     let single = inp.table.n_materials() == 1;
     for &e in list.of(a) {
-        prefetch_partner::<T, PREDICTED>(inp, slots, e, single);
+        prefetch_partner::<T, PREDICTED>(inp, slots, shares, e, single);
     }
 }
 
 /// Prefetches what a pass will read of the partner of entry `e` (its position, velocity,
 /// radius and 1/r, with friction its spin, with several materials its material, with predicted
-/// dashpot velocities those) and the mirror slot it will write, if it has one. `single`: the
-/// scene has one material.
+/// dashpot velocities those) and where it will add the partner's share: its mirror slot, or
+/// its force and torque in the block. `single`: the scene has one material.
 #[inline(always)]
 fn prefetch_partner<T: TangentialLaw, const PREDICTED: bool>(
     inp: &ForceInputs<'_>,
     slots: SlotWriter,
+    shares: BlockShares,
     e: Entry,
     single: bool,
 ) {
@@ -350,6 +367,31 @@ fn prefetch_partner<T: TangentialLaw, const PREDICTED: bool>(
     }
     if e.slot != INTRA {
         slots.prefetch(e.slot as usize);
+    } else {
+        shares.prefetch::<T>(b);
+    }
+}
+
+/// Where a block's pass adds the shares of partners in the block (the block's forces and
+/// torques), for prefetching only: nothing is read or written through it.
+#[derive(Clone, Copy)]
+struct BlockShares {
+    lo: usize,
+    f: *const Vec3,
+    t: *const Vec3,
+}
+
+impl BlockShares {
+    /// Prefetches the force and, with friction, the torque of particle `b` of the block. A
+    /// block beyond N = 262144 has 32768 particles, whose forces and torques (1.5 MB) no longer
+    /// stay in one core's L2 while its pairs are added.
+    #[inline(always)]
+    fn prefetch<T: TangentialLaw>(self, b: usize) {
+        let m = b.wrapping_sub(self.lo);
+        prefetch_lines(self.f.wrapping_add(m));
+        if T::ACTIVE {
+            prefetch_lines(self.t.wrapping_add(m));
+        }
     }
 }
 
@@ -530,9 +572,15 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             };
             summary = lanes::block_pairs::<N, T, PREDICTED>(job, vector);
         } else {
+            let shares = BlockShares {
+                lo,
+                f: f.as_ptr(),
+                t: t.as_ptr(),
+            };
             for m in 0..f.len() {
                 if prefetching && lo + m + PREFETCH_AHEAD < n {
-                    prefetch_partners::<T, PREDICTED>(inp, list, slots, lo + m + PREFETCH_AHEAD);
+                    let ahead = lo + m + PREFETCH_AHEAD;
+                    prefetch_partners::<T, PREDICTED>(inp, list, slots, shares, ahead);
                 }
                 let len = list.of(lo + m).len();
                 let xk = if T::ACTIVE {
@@ -676,6 +724,15 @@ struct Block<'s> {
 }
 
 impl Block<'_> {
+    /// Where the block's forces and torques lie, for prefetching.
+    fn shares(&self) -> BlockShares {
+        BlockShares {
+            lo: self.lo,
+            f: self.f.as_ptr(),
+            t: self.t.as_ptr(),
+        }
+    }
+
     /// Gives partner b of entry `e` the opposite of `force` and its torque: directly when b lies
     /// in this block, else through its mirror slot.
     #[inline(always)]
