@@ -41,12 +41,12 @@ pub const LANES: usize = 16;
 /// How many pairs ahead of those it reads the lane reader asks for a partner's data and the
 /// lines its share is added to (mirror slot, or force and torque in the block), when the pass
 /// prefetches: after each batch, the partners of the pairs this far on in the block's reading
-/// order. A pair's partner is mostly a near neighbour in the internal order,
-/// but beyond the caches it has not yet been read as an owner, so its lines come from memory.
-/// Counting pairs instead of walking the rows eight particles ahead (the earlier way, which
-/// prefetched the same lines) needs no loop over the rows: S-Hertz on one thread ran in 0.94 of
-/// the time at N = 10⁶ and 0.93 at 262144; 16 or 64 pairs ahead ran 1.03 of the time of 32
-/// at 10⁶ (`docs/decisions.md`).
+/// order. A pair's partner is mostly a near neighbour in the internal order, but beyond the
+/// caches it has not yet been read as an owner, so its lines come from memory. Counting pairs
+/// instead of walking the rows eight particles ahead (the earlier way, which prefetched the
+/// same lines) needs no loop over the rows: S-Hertz on one thread ran in 0.94 of the time at
+/// N = 10⁶ and 0.93 at 262144; 16 or 64 pairs ahead ran 1.03 of the time of 32 at 10⁶, and 20
+/// or 64 ran as 32 once both lines of a straddling vector were fetched (`docs/decisions.md`).
 const PREFETCH_ENTRIES: usize = 32;
 
 /// One `f64` per lane.

@@ -382,9 +382,19 @@ struct BlockShares {
 }
 
 impl BlockShares {
-    /// Prefetches the force and, with friction, the torque of particle `b` of the block. A
-    /// block beyond N = 262144 has 32768 particles, whose forces and torques (1.5 MB) no longer
-    /// stay in one core's L2 while its pairs are added.
+    /// The shares of the block whose first particle is `lo` and whose forces and torques are
+    /// `f` and `t`.
+    fn new(lo: usize, f: &[Vec3], t: &[Vec3]) -> Self {
+        BlockShares {
+            lo,
+            f: f.as_ptr(),
+            t: t.as_ptr(),
+        }
+    }
+
+    /// Prefetches the force and, with friction, the torque of particle `b` of the block. From
+    /// N = 262144 on a block has 32768 particles, whose forces and torques (1.5 MB) do not stay
+    /// in one core's L2 while its pairs are added.
     #[inline(always)]
     fn prefetch<T: TangentialLaw>(self, b: usize) {
         let m = b.wrapping_sub(self.lo);
@@ -572,11 +582,7 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             };
             summary = lanes::block_pairs::<N, T, PREDICTED>(job, vector);
         } else {
-            let shares = BlockShares {
-                lo,
-                f: f.as_ptr(),
-                t: t.as_ptr(),
-            };
+            let shares = BlockShares::new(lo, f, t);
             for m in 0..f.len() {
                 if prefetching && lo + m + PREFETCH_AHEAD < n {
                     let ahead = lo + m + PREFETCH_AHEAD;
@@ -726,11 +732,7 @@ struct Block<'s> {
 impl Block<'_> {
     /// Where the block's forces and torques lie, for prefetching.
     fn shares(&self) -> BlockShares {
-        BlockShares {
-            lo: self.lo,
-            f: self.f.as_ptr(),
-            t: self.t.as_ptr(),
-        }
+        BlockShares::new(self.lo, self.f, self.t)
     }
 
     /// Gives partner b of entry `e` the opposite of `force` and its torque: directly when b lies
