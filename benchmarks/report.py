@@ -23,8 +23,8 @@ BENCHMARKS_MD = ROOT / "BENCHMARKS.md"
 
 
 def install_debian(name: str, packages: list[str], found: Callable[[], str | None]) -> None:
-    """Installs ``packages`` with apt-get when ``name`` is absent (``found()`` gives its path
-    or None), or exits saying why."""
+    """Installs ``packages`` with apt-get for ``name``, which the caller found absent; exits
+    saying why when apt-get fails or ``found()`` (its path, or None) still finds nothing."""
     print(f"{name} is absent: installing the Debian packages {' '.join(packages)}", flush=True)
     for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", *packages]):
         try:
