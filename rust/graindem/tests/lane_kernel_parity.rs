@@ -9,7 +9,9 @@
 //! open; it is run for the linear law (both Verlet variants, the predicted one being the only
 //! user of the dashpot velocities), for Hertz–Mindlin with the clamped normal force, and for
 //! both laws without friction; and, with Hertz–Mindlin, in a scene of 10648 spheres, whose
-//! blocks are larger than the smallest (`neighbor::block_size`).
+//! blocks are larger than the smallest (`neighbor::block_size`). The overlap guard, which
+//! reads each pass's largest relative overlap, must stop a compressed scene at the same step
+//! both ways.
 //!
 //! Whether the pass prefetches partners is chosen by timing it (`graindem::tune`), so it may
 //! differ from one run to the next; a prefetch only hints the cache, so a run pinned to either
@@ -42,6 +44,23 @@ fn scene_of(
     normal: NormalModel,
     frictional: bool,
     integrator: Integrator,
+) -> Simulation {
+    guarded_scene(
+        side,
+        normal,
+        frictional,
+        integrator,
+        StepParams::default().max_overlap_fraction,
+    )
+}
+
+/// [`scene_of`] whose runs stop once an overlap exceeds `max_overlap_fraction` of a radius.
+fn guarded_scene(
+    side: usize,
+    normal: NormalModel,
+    frictional: bool,
+    integrator: Integrator,
+    max_overlap_fraction: f64,
 ) -> Simulation {
     let (mut init, boundary) = lattice_scene(77, side, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.03, 0.03);
     for (k, m) in init.material.iter_mut().enumerate() {
@@ -76,6 +95,7 @@ fn scene_of(
         background_damping: 100.0,
         skin: 0.1,
         threads: 2,
+        max_overlap_fraction,
         ..StepParams::default()
     };
     let model = ContactModel {
@@ -190,5 +210,41 @@ fn every_vector_unit_gives_identical_bits() {
             );
             assert_same_bits(reference, state, &what);
         }
+    }
+}
+
+/// The overlap guard sees the same largest overlap whichever way the pairs are evaluated (the
+/// lane pass takes it relative to the smaller radius, the one-by-one pass as the larger of the
+/// reciprocal radii): a compressed scene stops at the same step with the same report.
+#[test]
+fn the_overlap_guard_stops_a_run_and_its_steps_one_by_one_alike() {
+    let compressed = |limit: f64| {
+        let mut sim = guarded_scene(
+            10,
+            NormalModel::Hertz,
+            true,
+            Integrator::VelocityVerlet,
+            limit,
+        );
+        sim.set_velocity_gradient(Mat3::from_diagonal(&Vec3::repeat(-3e-2)))
+            .expect("gradient");
+        sim
+    };
+    for limit in [0.26, 0.3, 0.35] {
+        let at_once = compressed(limit)
+            .run(STEPS)
+            .expect_err("the guard stops the run");
+        let mut sim = compressed(limit);
+        let one_by_one = (0..STEPS)
+            .find_map(|_| sim.run(1).err())
+            .expect("the guard stops a step");
+        let graindem::Error::Unstable { step, .. } = &at_once else {
+            panic!("limit {limit}: {at_once}");
+        };
+        assert!(
+            *step > 10,
+            "limit {limit}: stopped at step {step}, before the scene was compressed"
+        );
+        assert_eq!(at_once, one_by_one, "limit {limit}");
     }
 }

@@ -127,6 +127,8 @@ struct Inputs {
 #[derive(Debug, Clone, Copy, Default)]
 struct Outputs {
     overlap: Lane,
+    /// The overlap relative to the smaller radius, as [`relative_overlap`] gives it.
+    relative: Lane,
     force: Lane3,
     torque_a: Lane3,
     torque_b: Lane3,
@@ -175,6 +177,7 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         );
         let out = pair::outcome::<T>(&s, s.trial.force, ra, rb);
         o.overlap[l] = g.overlap;
+        o.relative[l] = relative_to_smaller(g.overlap, ra, rb);
         o.force.set(l, out.force);
         if T::ACTIVE {
             o.torque_a.set(l, out.torque_i);
@@ -195,6 +198,14 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             }
         }
     }
+}
+
+/// δ / min(r_a, r_b), the same bits as [`relative_overlap`]'s δ · max(1/r_a, 1/r_b): a correctly
+/// rounded 1/r falls as r grows, so the larger of the two reciprocals is that of the smaller
+/// radius. One division per lane of the kernel replaces two loads per pair in the scatter.
+#[inline(always)]
+fn relative_to_smaller(overlap: f64, ra: f64, rb: f64) -> f64 {
+    overlap * (1.0 / ra.min(rb))
 }
 
 /// Lane `l` of `o` for a pair that slides: `tangential::slip`'s spring and force.
@@ -401,18 +412,10 @@ fn lane_sweep<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         kernel::<N, T, PREDICTED>(&sets[now], inp, &mut o);
         for (l, &(q, a)) in pairs[now][..counts[now]].iter().enumerate() {
             sums.switch::<T>(a, &mut block, &mut reader.spare);
-            scatter::<T>(
-                &o,
-                l,
-                q,
-                a,
-                &mut reader,
-                springs,
-                &mut block,
-                slots,
-                &mut sums,
-                inp,
-            );
+            scatter::<T>(&o, l, q, &reader, springs, &mut block, slots, &mut sums);
+        }
+        for &relative in &o.relative[..counts[now]] {
+            sums.summary.worst = sums.summary.worst.max(relative);
         }
         // In lane order, hence list order, as the scatter adds; once per batch, so that a pass
         // that does not sum does not test it per pair.
@@ -557,21 +560,20 @@ impl Reader<'_> {
     }
 }
 
-/// Adds lane `l` of `o`, the result of the touching pair `q` (index in the block's springs) of
-/// particle `a`, as `own_pairs` adds a pair.
+/// Adds lane `l` of `o`, the result of the touching pair `q` (index in the block's springs), to
+/// the owner's sums, the partner and the spring, as `own_pairs` adds a pair. The pair's relative
+/// overlap is taken into the summary once per batch.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn scatter<T: TangentialLaw>(
     o: &Outputs,
     l: usize,
     q: usize,
-    a: usize,
-    reader: &mut Reader<'_>,
+    reader: &Reader<'_>,
     springs: &mut [Vec3],
     block: &mut Block<'_>,
     slots: SlotWriter,
     sums: &mut Sums,
-    inp: &ForceInputs<'_>,
 ) {
     let e = at(reader.entries, q);
     let force = o.force.get(l);
@@ -579,8 +581,6 @@ fn scatter<T: TangentialLaw>(
         springs[q] = o.spring.get(l);
     }
     block.add_partner::<T>(e, force, o.torque_b.get(l), slots);
-    let overlap = relative_overlap(inp, a, e.j as usize, o.overlap[l]);
-    sums.summary.worst = sums.summary.worst.max(overlap);
     sums.force += force;
     if T::ACTIVE {
         sums.torque += o.torque_a.get(l);
@@ -616,6 +616,34 @@ mod tests {
         sums.switch::<MindlinTangential>(lo + n, &mut block, &mut spare);
         let finite = finite::<MindlinTangential>(&block);
         (f, t, finite)
+    }
+
+    #[test]
+    fn the_overlap_relative_to_the_smaller_radius_has_the_bits_of_the_larger_reciprocal() {
+        // Radii over twelve decades, from a splitmix-style sequence, and neighbours one ulp
+        // apart, where the two reciprocals may round to the same value.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..100_000 {
+            let ra = 10f64.powf(12.0 * next() - 8.0);
+            let rb = if next() < 0.2 {
+                f64::from_bits(ra.to_bits() + 1)
+            } else {
+                10f64.powf(12.0 * next() - 8.0)
+            };
+            let overlap = (ra + rb) * next();
+            let expected = overlap * (1.0 / ra).max(1.0 / rb);
+            for (a, b) in [(ra, rb), (rb, ra)] {
+                assert_eq!(
+                    relative_to_smaller(overlap, a, b).to_bits(),
+                    expected.to_bits(),
+                    "overlap {overlap:e}, radii {a:e}, {b:e}"
+                );
+            }
+        }
     }
 
     #[test]
