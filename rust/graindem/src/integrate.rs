@@ -459,14 +459,29 @@ fn all_finite(x: &[Vec3]) -> bool {
     x.iter().all(|x| x.iter().all(|c| c.is_finite()))
 }
 
-/// The largest |x − r|².
+/// The largest |x − r|² (+0 for none), kept in [`MAXIMA`] running maxima so that no dependency
+/// chain runs through every particle: one `f64::max` after the other, with its test for NaN,
+/// held the whole loop to the latency of the chain. A NaN is passed over, as `f64::max` passes
+/// it over; the maximum of a set does not depend on the order it is taken in, so the bits are
+/// those of the chain.
 #[inline(always)]
 fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
-    x.iter()
-        .zip(r)
-        .map(|(x, r)| (x - r).norm_squared())
+    let mut m = [0.0; MAXIMA];
+    let (xs, rs) = (x.chunks_exact(MAXIMA), r.chunks_exact(MAXIMA));
+    let rest = xs.remainder().iter().zip(rs.remainder());
+    for (xs, rs) in xs.zip(rs) {
+        for ((m, x), r) in m.iter_mut().zip(xs).zip(rs) {
+            let d = (x - r).norm_squared();
+            *m = if d > *m { d } else { *m };
+        }
+    }
+    rest.map(|(x, r)| (x - r).norm_squared())
+        .chain(m)
         .fold(0.0, f64::max)
 }
+
+/// How many running maxima [`largest_displacement2`] keeps.
+const MAXIMA: usize = 8;
 
 /// `sum` + Σ ½ m v² (+ ½ I ω² with `inertia`), particle after particle. Each particle's
 /// energy is computed first, in a loop free of the sum's dependency chain (the compiler turns it
