@@ -620,7 +620,7 @@ mod tests {
 
     #[test]
     fn the_overlap_relative_to_the_smaller_radius_has_the_bits_of_the_larger_reciprocal() {
-        // Radii over twelve decades, from a splitmix-style sequence, and neighbours one ulp
+        // Radii over twelve decades, from a 64-bit LCG, and neighbours one ulp
         // apart, where the two reciprocals may round to the same value.
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
         let mut next = || {
