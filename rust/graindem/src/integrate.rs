@@ -453,10 +453,14 @@ fn drift(x: &mut [Vec3], v: &[Vec3], map: Option<&Mat3>, dt: f64) {
     }
 }
 
-/// Whether every component is finite.
+/// Whether every component is finite, tested without a branch per value (which the compiler
+/// turns into vector instructions; stopping at the first that is not, as `all` does, cost three
+/// branches per particle).
 #[inline(always)]
 fn all_finite(x: &[Vec3]) -> bool {
-    x.iter().all(|x| x.iter().all(|c| c.is_finite()))
+    x.iter().fold(true, |ok, x| {
+        ok & x.x.is_finite() & x.y.is_finite() & x.z.is_finite()
+    })
 }
 
 /// The largest |x − r|² (+0 for none), kept in [`MAXIMA`] running maxima so that no dependency
