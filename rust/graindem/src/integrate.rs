@@ -735,4 +735,23 @@ mod tests {
         }
         assert_eq!(cases, 2 * 2 * 3 * 2 * 2 * 2 * 3);
     }
+
+    #[test]
+    fn all_finite_finds_any_component_that_is_not() {
+        let s = &mut 11;
+        let mut x = vectors(70, 1.0, s);
+        x[3] = Vec3::new(f64::MAX, -f64::MAX, f64::MIN_POSITIVE / 4.0);
+        x[5] = Vec3::new(-0.0, 0.0, -f64::MIN_POSITIVE);
+        assert!(all_finite(&x));
+        assert!(all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in [0, 8, 69] {
+                for c in 0..3 {
+                    let mut y = x.clone();
+                    y[k][c] = bad;
+                    assert!(!all_finite(&y), "{bad} in component {c} of vector {k}");
+                }
+            }
+        }
+    }
 }
