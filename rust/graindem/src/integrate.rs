@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use crate::cpu::VectorUnit;
 use crate::error::{invalid, Result};
 use crate::forces::{add_body_force, Mirrors};
-use crate::math::{Mat3, Vec3};
+use crate::math::{all_finite, Mat3, Vec3};
 use crate::region::Tail;
 
 /// The integration scheme.
@@ -453,23 +453,13 @@ fn drift(x: &mut [Vec3], v: &[Vec3], map: Option<&Mat3>, dt: f64) {
     }
 }
 
-/// Whether every component is finite, tested without a branch per value (which the compiler
-/// turns into vector instructions; stopping at the first that is not, as `all` does, cost three
-/// branches per particle).
-#[inline(always)]
-fn all_finite(x: &[Vec3]) -> bool {
-    x.iter().fold(true, |ok, x| {
-        ok & x.x.is_finite() & x.y.is_finite() & x.z.is_finite()
-    })
-}
-
 /// The largest |x − r|² (+0 for none), kept in [`MAXIMA`] running maxima so that no dependency
 /// chain runs through every particle: one `f64::max` after the other, with its test for NaN,
 /// held the whole loop to the latency of the chain. A NaN is passed over, as `f64::max` passes
 /// it over; the maximum of a set does not depend on the order it is taken in, so the bits are
 /// those of the chain.
 #[inline(always)]
-fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
+pub(crate) fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
     let mut m = [0.0; MAXIMA];
     let (xs, rs) = (x.chunks_exact(MAXIMA), r.chunks_exact(MAXIMA));
     let rest = xs.remainder().iter().zip(rs.remainder());
@@ -734,24 +724,5 @@ mod tests {
             }
         }
         assert_eq!(cases, 2 * 2 * 3 * 2 * 2 * 2 * 3);
-    }
-
-    #[test]
-    fn all_finite_finds_any_component_that_is_not() {
-        let s = &mut 11;
-        let mut x = vectors(70, 1.0, s);
-        x[3] = Vec3::new(f64::MAX, -f64::MAX, f64::MIN_POSITIVE / 4.0);
-        x[5] = Vec3::new(-0.0, 0.0, -f64::MIN_POSITIVE);
-        assert!(all_finite(&x));
-        assert!(all_finite(&[]));
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            for k in [0, 8, 69] {
-                for c in 0..3 {
-                    let mut y = x.clone();
-                    y[k][c] = bad;
-                    assert!(!all_finite(&y), "{bad} in component {c} of vector {k}");
-                }
-            }
-        }
     }
 }

@@ -32,7 +32,7 @@ use crate::forces::{
     ForceInputs, Mirrors, PassSummary, Prefetch, RefreshInputs, CLEAN,
 };
 use crate::guard::KineticGuard;
-use crate::integrate::{Completion, Integrator, KineticAt, Sweep, SweepArrays};
+use crate::integrate::{self, Completion, Integrator, KineticAt, Sweep, SweepArrays};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{
     carry_over, check_box_width, image_of, image_offsets, spatial_order, NeighborList, ZERO_IMAGE,
@@ -1366,12 +1366,11 @@ struct Outputs<'a> {
 }
 
 /// max_k |x_k − r_k|², the largest squared displacement from the neighbour reference `r`, in
-/// the caller's pool.
+/// the caller's pool: the sweep's [`integrate::largest_displacement2`] piece by piece.
 fn largest_displacement2(x: &[Vec3], r: &[Vec3]) -> f64 {
-    x.par_iter()
-        .zip(r.par_iter())
-        .with_min_len(SYNC_PIECE)
-        .map(|(x, r)| (x - r).norm_squared())
+    x.par_chunks(SYNC_PIECE)
+        .zip(r.par_chunks(SYNC_PIECE))
+        .map(|(x, r)| integrate::largest_displacement2(x, r))
         .reduce(|| 0.0, f64::max)
 }
 

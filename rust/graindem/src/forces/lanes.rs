@@ -30,7 +30,7 @@ use crate::contact::pair::{self, Kinematics};
 use crate::contact::tangential::{TangentialLaw, Trial};
 use crate::contact::{NormalLaw, PairParams};
 use crate::cpu::VectorUnit;
-use crate::math::Vec3;
+use crate::math::{all_finite, Vec3};
 use crate::neighbor::{Entry, NeighborList};
 
 /// Pairs evaluated side by side: two AVX-512 registers of `f64`, or four AVX2 ones. On an AMD
@@ -281,12 +281,7 @@ impl Sums {
 /// particle's own pairs is finite, and also catches a total that overflows only once a
 /// partner's share is added.
 fn finite<T: TangentialLaw>(block: &Block<'_>) -> bool {
-    let all = |v: &[Vec3]| {
-        v.iter().fold(true, |ok, x| {
-            ok & x.x.is_finite() & x.y.is_finite() & x.z.is_finite()
-        })
-    };
-    all(&block.f[..]) && (!T::ACTIVE || all(&block.t[..]))
+    all_finite(block.f) && (!T::ACTIVE || all_finite(block.t))
 }
 
 /// Whether the pass evaluates pairs side by side on `unit`. It needs AVX2 at least: with the
