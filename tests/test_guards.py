@@ -153,6 +153,20 @@ def test_a_huge_initial_overlap_stops_at_the_first_step():
     assert info.value.particles == [0, 1]
     assert info.value.suggested_dt == pytest.approx(sim.stability_limit()["suggested_dt"],
                                                     rel=ROUND_OFF)
+    # dt is already below t_c/50, so the report does not blame the time step.
+    assert sim.dt <= info.value.suggested_dt
+    assert "not the time step" in str(info.value)
+    assert "raise max_overlap_fraction" in str(info.value)
+
+
+def test_an_overlap_report_blames_the_time_step_only_above_the_suggested_one():
+    suggested = pair(gap=-1.5 * R, speed=0.0, dt=1e-8).stability_limit()["suggested_dt"]
+    sim = pair(gap=-1.5 * R, speed=0.0, dt=2 * suggested)
+    with pytest.raises(InstabilityError, match="overlap") as info:
+        sim.run(10)
+    assert info.value.step == 0
+    assert "not the time step" not in str(info.value)
+    assert f"suggested dt <= {suggested:.4e} s" in str(info.value)
 
 
 def test_legitimate_runs_do_not_trip_the_guard():

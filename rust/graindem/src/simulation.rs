@@ -31,7 +31,7 @@ use crate::forces::{
     complete, evaluates_lanes, pair_pass, ActiveEntries, BlockResults, BodyForces, ContactRecord,
     ForceInputs, Mirrors, PassSummary, Prefetch, RefreshInputs, CLEAN,
 };
-use crate::guard::KineticGuard;
+use crate::guard::{overlap_reason, KineticGuard};
 use crate::integrate::{self, Completion, Integrator, KineticAt, Sweep, SweepArrays};
 use crate::math::{Mat3, Vec3};
 use crate::neighbor::{
@@ -858,10 +858,12 @@ impl Simulation {
         }
         involved.sort_unstable();
         involved.dedup();
+        let suggested_dt = self.stability_limit().map(|l| l.suggested_dt());
         let reason = if finite_sums {
-            format!(
-                "an overlap reached {worst:.3} of a radius (limit {})",
-                self.params.max_overlap_fraction
+            overlap_reason(
+                worst,
+                self.params.max_overlap_fraction,
+                suggested_dt.is_some_and(|s| self.params.dt <= s),
             )
         } else {
             "a force became non-finite".to_string()
@@ -870,7 +872,7 @@ impl Simulation {
             step: self.step,
             reason,
             particles: involved,
-            suggested_dt: self.stability_limit().map(|l| l.suggested_dt()),
+            suggested_dt,
         }
     }
 
