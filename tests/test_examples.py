@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -133,3 +134,23 @@ def test_oblique_relative_velocity_is_rejected():
                                   [10, 10], 1.0, 0.0, [0.0])
     with pytest.raises(ValueError, match="damping"):
         analytic.linear_contact_time(1.0, 10.0, 0.5)
+
+
+# ---- the compression diagnostic of docs/results.md, section (b) -----------------------------
+
+
+def test_the_compression_diagnostic_reads_overlaps_up_to_nu_max():
+    """``examples/compression_overlaps.py`` on a small sample: one row per reading, ν rising to
+    ν_max = 0.82, and in every row largest ≥ 99th percentile ≥ mean > 0."""
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / "compression_overlaps.py"), "--particles", "64",
+         "--steps", "400", "--threads", "1"],
+        capture_output=True, text=True, check=True).stdout
+    rows = [[c.strip() for c in line.strip("|").split("|")]
+            for line in out.splitlines() if line.startswith("| 0.")]
+    assert len(rows) == 40
+    nu = [float(r[0]) for r in rows]
+    assert np.all(np.diff(nu) > 0) and nu[-1] == pytest.approx(0.82, abs=1e-4)
+    for r in rows:
+        largest, mean, p99 = float(r[1]), float(r[2]), float(r[3])
+        assert largest >= p99 >= mean > 0
