@@ -15,6 +15,7 @@ import pytest
 from _packings import ISOTROPIC, PURE_SHEAR, decompress, packing, probe
 
 from graindem import GLASS, LINEAR_GLASS, THESIS_TIME_STEP, Simulation
+from graindem.measure import measure, rattler_threshold, rattlers
 from graindem.protocols.fire import minimize
 from graindem.protocols.linear_response import elastic_tensor
 
@@ -166,6 +167,9 @@ def test_rattlers_are_removed_and_listed(branch):
     counts = np.bincount(np.concatenate([c["i"][both], c["j"][both]]), minlength=sim.n)
     assert counts[keep].min() >= 4
     assert e.contacts == int(both.sum())
+    # The measurements count the same spheres as rattlers.
+    assert np.array_equal(np.flatnonzero(rattlers(c["i"], c["j"], sim.n, rattler_threshold(sim))),
+                          np.sort(e.removed))
 
 
 def test_friction_with_sticking_contacts_matches_the_dynamic_probe():
@@ -182,6 +186,14 @@ def test_friction_with_sticking_contacts_matches_the_dynamic_probe():
     """
     sim = packing(200, 2, fraction_max=0.72, material=LINEAR_GLASS.replace(friction=0.5))
     assert minimize(sim, ftol=1e-12).converged
+    # The frictional rattlers (fewer than 2 contacts) are those the response leaves out, and
+    # the measurements count the same; the frictionless threshold of 4 would take more.
+    c = sim.contacts()
+    frictional = np.flatnonzero(rattlers(c["i"], c["j"], sim.n, rattler_threshold(sim)))
+    assert rattler_threshold(sim) == 2
+    assert np.array_equal(frictional, np.sort(elastic_tensor(sim).removed))
+    assert measure(sim).rattler_fraction == len(frictional) / sim.n
+    assert rattlers(c["i"], c["j"], sim.n, 4).sum() > len(frictional)
     sticky = Simulation(radius=sim.radius, position=sim.position,
                         materials=[LINEAR_GLASS.replace(friction=100.0)], dt=sim.dt,
                         box=sim.box, threads=1)

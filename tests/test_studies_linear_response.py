@@ -97,6 +97,8 @@ def test_hertz_linear_response_is_finite_and_positive_after_converged_fire(tmp_p
     for m in ("bulk_modulus", "shear_modulus", "shear_modulus_isotropic"):
         assert t[m].is_finite().all() and (t[m] > 0).all(), m
     assert t["bulk_modulus_star"].is_null().all()
+    # With friction as without, the table's rattlers are the spheres the response left out.
+    assert np.allclose(t["rattler_fraction"] * HERTZ.packing.particles, t["rattlers"])
     frictionless = t.filter(t["friction"] == 0.0)
     for m in ("bulk_modulus", "shear_modulus"):
         assert (frictionless[f"{m}_affine"] > frictionless[m]).all(), m

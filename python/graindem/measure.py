@@ -14,8 +14,10 @@ tested on hand-made contacts; :func:`measure` gathers them all from a
   F_v = g₃ ν C with g₃ ≈ 1.22 for W = 3;
 - coordination number C = 2M/N for M contacts among N particles, and C* = 2M*/N* without
   rattlers: particles with fewer than 4 contacts (d + 1 in three dimensions, the fewest that can
-  hold a frictionless sphere in equilibrium) are removed, their contacts with them, and the test
-  repeated until no particle is removed;
+  hold a frictionless sphere in equilibrium), or fewer than 2 when the scene has friction (a
+  sphere with one contact carries no force at equilibrium; two opposite frictional contacts can
+  hold it), are removed, their contacts with them, and the test repeated until no particle is
+  removed. The linear response leaves out the same spheres (``response/network.rs``);
 - volume fraction ν = Σ 4/3 π r³ / V (eq. 5.1);
 - the normal stiffness df_n/dδ of each contact (linear k, Hertz (3/2) k_H δ^½);
 - energies (kinetic, elastic), largest and mean overlap, contact count, and the unbalanced-force
@@ -36,7 +38,10 @@ from graindem.materials import pair_parameters
 from graindem.simulation import Simulation
 
 RATTLER_CONTACTS = 4
-"""A particle with fewer contacts than this is a rattler (d + 1 in three dimensions)."""
+"""Without friction, a particle with fewer contacts than this is a rattler (d + 1 in three
+dimensions)."""
+FRICTIONAL_RATTLER_CONTACTS = 2
+"""With friction (a tangential law), a particle with fewer contacts than this is a rattler."""
 
 
 # ---- tensors ---------------------------------------------------------------------------------
@@ -113,6 +118,12 @@ def rattlers(i: np.ndarray, j: np.ndarray, n: int,
         if not new.any():
             return rattler
         rattler |= new
+
+
+def rattler_threshold(sim: Simulation) -> int:
+    """The fewest contacts that hold a sphere of ``sim``: :data:`FRICTIONAL_RATTLER_CONTACTS`
+    when its contacts have a tangential law, :data:`RATTLER_CONTACTS` without."""
+    return RATTLER_CONTACTS if sim.tangential == "none" else FRICTIONAL_RATTLER_CONTACTS
 
 
 def coordination(i: np.ndarray, j: np.ndarray, n: int) -> float:
@@ -236,7 +247,7 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
     if kinetic_stress_part:
         sigma = sigma + kinetic_stress(sim.mass, sim.velocity, volume)
     fab = fabric_tensor(c, radius, volume)
-    c_star, rattler_fraction = nonrattler_coordination(c["i"], c["j"], n)
+    c_star, rattler_fraction = nonrattler_coordination(c["i"], c["j"], n, rattler_threshold(sim))
     e = sim.energies()
     force = sim.force
     overlap = c["overlap"]

@@ -41,7 +41,13 @@ from itertools import combinations_with_replacement
 
 import numpy as np
 
-from graindem.measure import RATTLER_CONTACTS, fabric_tensor, rattlers, stress_tensor
+from graindem.measure import (
+    RATTLER_CONTACTS,
+    fabric_tensor,
+    rattler_threshold,
+    rattlers,
+    stress_tensor,
+)
 from graindem.simulation import Simulation
 
 _LABEL = re.compile(r"[a-z0-9]+")
@@ -173,7 +179,8 @@ def mixture_measurements(contacts: Mapping, radius, species, volume: float,
         volume: the box volume [m³].
         names: species labels (lower-case letters and digits), in the order of the keys.
         densities: ρ_a [kg/m³] per species, for ``rho_bulk``; without them it is left out.
-        min_contacts: the rattler threshold (4 in three dimensions).
+        min_contacts: the rattler threshold (4 in three dimensions without friction, 2 with
+            it: :func:`graindem.measure.rattler_threshold`).
     """
     names = _check_labels(names)
     k = len(names)
@@ -267,11 +274,12 @@ def material_species(sim: Simulation, species: Sequence[str] | None = None,
 
 def mixture_row(sim: Simulation, *, species: Sequence[str] | None = None,
                 names: Sequence[str] | None = None,
-                min_contacts: int = RATTLER_CONTACTS) -> dict[str, float]:
+                min_contacts: int | None = None) -> dict[str, float]:
     """:func:`mixture_measurements` of the current state of a periodic ``sim``, with the
     species of :func:`material_species` and ``rho_bulk`` from the materials' densities
     (materials merged into one species must share their density). ``min_contacts`` is the
-    rattler threshold (4, d + 1, the fewest that hold a frictionless sphere).
+    rattler threshold; by default :func:`graindem.measure.rattler_threshold` (4, d + 1,
+    without friction; 2 with it).
 
     >>> row = mixture_row(sim)                                      # doctest: +SKIP
     >>> row["C_glass_rubber"], row["P_glass_glass"] / row["P"]      # doctest: +SKIP
@@ -287,5 +295,7 @@ def mixture_row(sim: Simulation, *, species: Sequence[str] | None = None,
             raise ValueError(f"species: materials of species {names[k]!r} have different "
                              f"densities ({seen[k]} and {m.density} kg/m³)")
         seen[k] = densities[k] = m.density
+    if min_contacts is None:
+        min_contacts = rattler_threshold(sim)
     return mixture_measurements(sim.contacts(), sim.radius, s, volume, names,
                                 densities=densities, min_contacts=min_contacts)
