@@ -6,12 +6,22 @@ force below ftol), computed from the elastic forces.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from _packings import packing
 
-from graindem import BACKGROUND_DAMPING, LINEAR_GLASS, Simulation
-from graindem.protocols.fire import damped_relaxation, minimize, residual
+from graindem import BACKGROUND_DAMPING, LINEAR_GLASS, SI, Simulation
+from graindem.materials import pair_parameters
+from graindem.protocols.fire import (
+    ROTATION_FACTOR,
+    damped_relaxation,
+    minimize,
+    network_step_cap,
+    residual,
+    settle,
+)
 from graindem.protocols.linear_response import elastic_tensor
 
 
@@ -75,6 +85,43 @@ def test_fire_reaches_the_criterion_in_fewer_steps_than_damped_dynamics(strained
     assert np.abs(damped_stress - fire_stress).max() < 1e-6 * np.abs(fire_stress).max()
     assert np.abs(damped_motion - fire_motion).max() < 1e-6 * 1e-3
     assert sim.background_damping == 0.0  # the run's damping is not left behind
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_the_network_step_cap_is_half_the_gershgorin_estimate(friction):
+    """Two touching spheres of radii 1 and 2 mm: ω_max² = k (1/m_1 + 1/sqrt(m_1 m_2)) of the
+    lighter one, with k = k_n + 3.5 k_t under friction; the cap is 1/(ω_max Δt), and 10 once
+    the spheres are apart."""
+    glass = LINEAR_GLASS.replace(friction=friction)
+    radius = np.array([1e-3, 2e-3])
+    sim = Simulation(radius=radius, position=[[0.0, 0.0, 0.0], [2.9e-3, 0.0, 0.0]],
+                     materials=[glass], dt=1e-9, units=SI, box=[0.02] * 3)
+    pair = pair_parameters(glass, glass, "linear")
+    k = pair["stiffness"] + (ROTATION_FACTOR * pair["tangential_stiffness"] if friction else 0)
+    m = glass.density * 4.0 / 3.0 * math.pi * radius**3
+    omega = math.sqrt(k * (1.0 / m[0] + 1.0 / math.sqrt(m[0] * m[1])))
+    assert network_step_cap(sim) == pytest.approx(1.0 / (omega * sim.dt), rel=1e-12)
+    assert network_step_cap(sim) > 10
+    sim.position = [[0.0, 0.0, 0.0], [3.1e-3, 0.0, 0.0]]
+    assert network_step_cap(sim) == 10.0
+
+
+def test_settle_reaches_the_static_state_of_minimize(strained):
+    """From the strained snapshot, :func:`settle` (the network's step cap and restarts at 1e-4,
+    1e-5, … 1e-7, 1e-8) ends below 1e-8 in the same static state as one FIRE run to 1e-8: the
+    stresses agree to 1e-6 (the same-state bound of the test above), and every rung's
+    iterations are counted."""
+    sim, state, start, rattlers = strained
+    sim._engine.import_state(state)
+    plain = minimize(sim, ftol=1e-8)
+    plain_stress = sim.stress()
+    sim._engine.import_state(state)
+    expected_cap = network_step_cap(sim)
+    last, cap, steps = settle(sim, 1e-8, 1_000_000)
+    assert plain.converged and last.converged and residual(sim)["criterion"] < 1e-8
+    assert cap == expected_cap
+    assert steps > last.steps
+    assert np.abs(sim.stress() - plain_stress).max() < 1e-6 * np.abs(plain_stress).max()
 
 
 def test_fire_with_friction_balances_forces_and_torques_on_one_and_two_threads():

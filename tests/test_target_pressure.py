@@ -197,15 +197,15 @@ def _unrelaxable_range(monkeypatch, sim, lo: float, hi: float) -> None:
     """Makes every relaxation of ``sim`` that ends at lo < ln(ν/ν₀) < hi, with ν₀ its current
     volume fraction, report itself unconverged."""
     x0 = math.log(sim.volume_fraction())
-    real = target_pressure.relax
+    real = target_pressure.settle
 
-    def relax_outside_the_range(sim, *args):
-        fire, cap, steps = real(sim, *args)
+    def settle_outside_the_range(sim, *args, **kwargs):
+        fire, cap, steps = real(sim, *args, **kwargs)
         if lo < math.log(sim.volume_fraction()) - x0 < hi:
             fire = dataclasses.replace(fire, converged=False)
         return fire, cap, steps
 
-    monkeypatch.setattr(target_pressure, "relax", relax_outside_the_range)
+    monkeypatch.setattr(target_pressure, "settle", settle_outside_the_range)
 
 
 def _pressure_after_compression(sim, strain: float) -> float:

@@ -15,6 +15,22 @@ relative to the mean contact force,
 
 computed from the elastic forces (dashpots silent), a number free of units and of the pressure.
 
+:func:`settle` is the relaxation the studies use: FIRE with its largest step Δt_max set from
+the contact network, half the estimate 2/ω_max of the network's stability limit
+(:func:`network_step_cap`), with
+
+    ω_max² = max_i Σ_{c∋i} (k_n + 3.5 k_t)(1/m_i + 1/sqrt(m_i m_j))
+
+(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring,
+3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt; and
+restarted on a ladder of tolerances 1e-4, 1e-5, … down to ``ftol`` (each restart sets v = 0,
+Δt = Δt₀, α = α_start, which takes FIRE out of the slow oscillation it can settle into near
+jamming). Rubber contacts allow steps 25 times those of glass at the glass time step; with the
+fixed cap of 10 Δt FIRE on pure rubber took 10–100 times more iterations (N = 256), and a
+frictional glass–rubber packing of 256 spheres reached 1e-9 in 1.3e4 iterations with the
+restarts and not in 4e4 without. The cap is an estimate, not a bound: FIRE's own step control
+(Δt halves when the power F·v turns negative) absorbs an overshoot.
+
 >>> import numpy as np
 >>> from graindem import LINEAR_GLASS, SI, Simulation
 >>> from graindem.protocols.fire import minimize
@@ -32,7 +48,11 @@ import math
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from graindem import units as U
+from graindem.materials import pair_parameters
+from graindem.measure import contact_stiffness
 from graindem.simulation import Simulation
 
 # FIRE 2.0 defaults (Guénolé et al. 2020, Table 1).
@@ -46,6 +66,12 @@ _FIRE_DEFAULTS = {
     "f_alpha": 0.99,
     "max_move_fraction": 0.05,
 }
+
+ROTATION_FACTOR = 3.5
+"""1 + m r²/I of a solid sphere (I = 2 m r²/5): the tangential spring acting on the rotation."""
+
+UNJAMMED_CHECK = 5000
+"""FIRE iterations of the first part of a rung of :func:`settle` that watches for unjamming."""
 
 
 @dataclass(frozen=True)
@@ -151,6 +177,58 @@ def minimize(sim: Simulation, ftol: float = 1e-6, max_steps: int = 1_000_000,
         energy_ratio=r["energy_ratio"],
         wall_time=wall,
     )
+
+
+def network_step_cap(sim: Simulation) -> float:
+    """Δt_max/Δt for FIRE: half of 2/ω_max (module doc) over Δt, at least FIRE 2.0's 10."""
+    least = _FIRE_DEFAULTS["dt_max_factor"]
+    c = sim.contacts()
+    if len(c["i"]) == 0:
+        return least
+    i, j = c["i"], c["j"]
+    k = contact_stiffness(sim)
+    if sim.tangential != "none":
+        n = len(sim.materials)
+        kt = np.array([[pair_parameters(sim.materials[a], sim.materials[b], sim.law)
+                        ["tangential_stiffness"] for b in range(n)] for a in range(n)])
+        k = k + ROTATION_FACTOR * kt[sim.material[i], sim.material[j]]
+    m = sim.mass
+    cross = k / np.sqrt(m[i] * m[j])
+    row = np.zeros(len(m))
+    np.add.at(row, i, k / m[i] + cross)
+    np.add.at(row, j, k / m[j] + cross)
+    omega = math.sqrt(float(row.max()))
+    return max(least, (1.0 / omega) / sim.dt)
+
+
+def _ladder(ftol: float) -> list[float]:
+    """The tolerances of a relaxation's rungs: 1e-4, 1e-5, … above ``ftol``, then ``ftol``."""
+    rungs = [10.0 ** -k for k in range(4, 16) if 10.0 ** -k > ftol]
+    return [*rungs, ftol]
+
+
+def settle(sim: Simulation, ftol: float, max_steps: int, *, unjammed_pressure: float = 0.0,
+           step_cap: float = math.inf) -> tuple[RelaxResult, float, int]:
+    """FIRE at fixed box to ``ftol`` within ``max_steps`` iterations in all, with Δt_max/Δt
+    the least of ``step_cap`` and :func:`network_step_cap`, restarted on the ladder of
+    tolerances of the module doc. With ``unjammed_pressure`` > 0 [Pa] a rung runs in parts of
+    :data:`UNJAMMED_CHECK` iterations, doubling, and the relaxation stops unconverged after a
+    part that leaves P below it. Returns the last FIRE result, the cap used and the iterations
+    done in all."""
+    cap = min(step_cap, network_step_cap(sim))
+    part = UNJAMMED_CHECK if unjammed_pressure > 0 else max_steps
+    steps = 0
+    for rung in _ladder(ftol):
+        while True:
+            r = minimize(sim, ftol=rung, max_steps=min(part, max_steps - steps),
+                         dt_max_factor=cap)
+            steps += r.steps
+            if steps >= max_steps or (not r.converged and sim.pressure() < unjammed_pressure):
+                return r, cap, steps
+            if r.converged:
+                break
+            part *= 2
+    return r, cap, steps
 
 
 def damped_relaxation(sim: Simulation, ftol: float = 1e-6, max_steps: int = 1_000_000, *,

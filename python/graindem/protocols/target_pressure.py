@@ -6,7 +6,7 @@ must be static and at P*. The pressure servo (:mod:`graindem.protocols.servo`) d
 *moving* packing and measures the dynamic pressure; near jamming it cannot bring an unjammed
 packing back. Here every candidate ("trial") is static: one affine change of the box
 (:meth:`~graindem.Simulation.deform_box_to`) to a volume fraction ν_t, then FIRE at fixed box
-(:func:`graindem.protocols.fire.minimize`) to max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩ < ``ftol``.
+(:func:`graindem.protocols.fire.settle`) to max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩ < ``ftol``.
 A relaxed trial with |P − P*|/P* ≤ ``tolerance`` ends the search.
 
 **Path.** A search keeps a *parent*, a relaxed state on one side of its target, and makes every
@@ -76,24 +76,13 @@ points. The contacts of the current positions are recorded before every jump, an
 trial is undone with its springs (exact restore). P(ν) of a frictional packing depends on the
 path; the search needs P to rise with ν only along it.
 
-**FIRE's step.** FIRE's largest step Δt_max is set per relaxation from the contacts before and
-after the jump (the lesser of the two): half the estimate 2/ω_max of the stability limit of the
-contact network, with
-
-    ω_max² = max_i Σ_{c∋i} (k_n + 3.5 k_t)(1/m_i + 1/sqrt(m_i m_j))
-
-(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring,
-3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt. Rubber
-contacts allow steps 25 times those of glass at the glass time step; with the fixed cap of 10 Δt
-FIRE on pure rubber took 10–100 times more iterations (N = 256). An estimate, not a bound:
-FIRE's own step control (Δt halves when the power F·v turns negative) absorbs an overshoot.
-
-**Relaxation.** FIRE is restarted on a ladder of tolerances 1e-4, 1e-5, … down to ``ftol``
-(:func:`relax`). Below jamming its criterion is met only when the last overlap has gone, which
-takes long while P decays towards 0, so a rung runs in parts of 5000, 10000, 20000, …
-iterations, and a trial still unconverged with P < 1e-2 P* after a part is counted as unjammed,
-below P*, without further relaxation. This only guides the search: such a trial is never
-accepted.
+**Relaxation.** Every trial is relaxed by :func:`graindem.protocols.fire.settle`: FIRE with
+its largest step set from the contact network (the lesser of the caps before and after the
+jump) and restarted on a ladder of tolerances down to ``ftol``. Below jamming its criterion is
+met only when the last overlap has gone, which takes long while P decays towards 0, so a rung
+runs in parts of 5000, 10000, 20000, … iterations, and a trial still unconverged with
+P < 1e-2 P* after a part is counted as unjammed, below P*, without further relaxation. This
+only guides the search: such a trial is never accepted.
 """
 
 from __future__ import annotations
@@ -105,9 +94,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from graindem.materials import pair_parameters
-from graindem.measure import contact_stiffness
-from graindem.protocols.fire import RelaxResult, minimize, residual
+from graindem.protocols.fire import network_step_cap, residual, settle
 from graindem.protocols.servo import affine_stiffness
 from graindem.simulation import Simulation
 
@@ -116,21 +103,11 @@ PATHS = ("loading", "unloading")
 LAW_EXPONENT = {"linear": 1.0, "hertz": 1.5}
 """a of P ∝ (ν − ν_J)^a near jamming at fixed fabric: linear springs (eq. 3.3), Hertz (3.12)."""
 
-FIRE_DEFAULT_STEP_CAP = 10.0
-"""Δt_max/Δt of FIRE 2.0 (Guénolé et al. 2020), the least used here."""
-
-ROTATION_FACTOR = 3.5
-"""1 + m r²/I of a solid sphere (I = 2 m r²/5): the tangential spring acting on the rotation."""
-
 BRACKET_RESOLUTION = 1e-9
 """Width in ln ν below which a bracket counts as closed."""
 
-UNJAMMED_CHECK = 5000
-"""FIRE iterations of the first part of a relaxation; a trial with P < :data:`UNJAMMED_PRESSURE`
-P* after a part stops relaxing."""
-
 UNJAMMED_PRESSURE = 1e-2
-"""P/P* below which a trial counts as unjammed (:data:`UNJAMMED_CHECK`; no secant through it)."""
+"""P/P* below which a trial counts as unjammed (no secant through it)."""
 
 APPROACH_FACTOR = 10.0
 """The approach accepts a relaxed state within this factor of P*, on the parent's side."""
@@ -227,62 +204,6 @@ class TargetPressureResult:
             "target_relaxation_steps": self.relaxation_steps,
             "target_reason": self.reason,
         }
-
-
-# ---- FIRE with a step cap from the contact network -----------------------------------------
-
-
-def fire_step_cap(sim: Simulation) -> float:
-    """Δt_max/Δt for FIRE: half of 2/ω_max (module doc) over Δt, at least 10."""
-    c = sim.contacts()
-    if len(c["i"]) == 0:
-        return FIRE_DEFAULT_STEP_CAP
-    i, j = c["i"], c["j"]
-    k = contact_stiffness(sim)
-    if sim.tangential != "none":
-        n = len(sim.materials)
-        kt = np.array([[pair_parameters(sim.materials[a], sim.materials[b], sim.law)
-                        ["tangential_stiffness"] for b in range(n)] for a in range(n)])
-        k = k + ROTATION_FACTOR * kt[sim.material[i], sim.material[j]]
-    m = sim.mass
-    cross = k / np.sqrt(m[i] * m[j])
-    row = np.zeros(len(m))
-    np.add.at(row, i, k / m[i] + cross)
-    np.add.at(row, j, k / m[j] + cross)
-    omega = math.sqrt(float(row.max()))
-    return max(FIRE_DEFAULT_STEP_CAP, (1.0 / omega) / sim.dt)
-
-
-def _ladder(ftol: float) -> list[float]:
-    """The tolerances of a relaxation's rungs: 1e-4, 1e-5, … above ``ftol``, then ``ftol``."""
-    rungs = [10.0 ** -k for k in range(4, 16) if 10.0 ** -k > ftol]
-    return [*rungs, ftol]
-
-
-def relax(sim: Simulation, ftol: float, max_steps: int, unjammed_pressure: float = 0.0,
-          step_cap: float = math.inf) -> tuple[RelaxResult, float, int]:
-    """FIRE at fixed box to ``ftol`` within ``max_steps`` iterations in all, with
-    Δt_max/Δt the least of ``step_cap`` and :func:`fire_step_cap`, restarted on a ladder of
-    tolerances (:func:`_ladder`: each restart sets v = 0, Δt = Δt₀, α = α_start, which takes
-    FIRE out of the slow oscillation it can settle into near jamming; a frictional glass–rubber
-    packing, N = 256, reached 1e-9 in 1.3e4 iterations so and not in 4e4 without). With
-    ``unjammed_pressure`` > 0 [Pa] a rung runs in parts of :data:`UNJAMMED_CHECK` iterations,
-    doubling, and the relaxation stops unconverged after a part that leaves P below it. Returns
-    the last FIRE result, the cap used and the iterations done in all."""
-    cap = min(step_cap, fire_step_cap(sim))
-    part = UNJAMMED_CHECK if unjammed_pressure > 0 else max_steps
-    steps = 0
-    for rung in _ladder(ftol):
-        while True:
-            r = minimize(sim, ftol=rung, max_steps=min(part, max_steps - steps),
-                         dt_max_factor=cap)
-            steps += r.steps
-            if steps >= max_steps or (not r.converged and sim.pressure() < unjammed_pressure):
-                return r, cap, steps
-            if r.converged:
-                break
-            part *= 2
-    return r, cap, steps
 
 
 # ---- the search ---------------------------------------------------------------------------
@@ -398,8 +319,8 @@ class _Search:
     def relax(self, kind: str, step_cap: float = math.inf) -> _Trial:
         """Relaxes the current state and records it as a trial of ``kind``."""
         cfg = self.cfg
-        fire, cap, steps = relax(self.sim, cfg.ftol, cfg.max_steps, cfg.unjammed_pressure,
-                                 step_cap)
+        fire, cap, steps = settle(self.sim, cfg.ftol, cfg.max_steps,
+                                  unjammed_pressure=cfg.unjammed_pressure, step_cap=step_cap)
         self.log.steps += steps
         p = max(self.sim.pressure(), 0.0)
         t = _Trial(x=math.log(self.sim.volume_fraction()), pressure=p, relaxed=fire.converged,
@@ -432,7 +353,7 @@ class _Search:
         recorded first, so their springs are loaded. Returns 'compress' or 'decompress' and
         FIRE's step cap of the contacts before the jump (a decompression opens contacts that
         the relaxation closes again)."""
-        cap = fire_step_cap(self.sim)
+        cap = network_step_cap(self.sim)
         nu = self.sim.volume_fraction()
         self.sim.deform_box_to(np.asarray(self.sim.box) * (nu / math.exp(x)) ** (1.0 / 3.0))
         return ("compress" if math.exp(x) > nu else "decompress"), cap

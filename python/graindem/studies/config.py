@@ -427,7 +427,7 @@ class Probe(_Node):
             more spreads it over that many steps.
         ftol: linear response only: the FIRE tolerance of the relaxed state,
             max_i max(|F_i|, |T_i|/r_i) / ⟨|f_c|⟩ < ftol
-            (:func:`graindem.protocols.fire.minimize`), in (0, 1); its iterations are capped
+            (:func:`graindem.protocols.fire.settle`), in (0, 1); its iterations are capped
             at ``relaxation.max_steps``.
         relaxation: the relaxation criteria (of the dynamic probe, and of the search for
             states given by pressure).

@@ -23,7 +23,7 @@ For a :class:`~graindem.studies.samples.Sample`:
 3. the probe of each snapshot, one row per state with the state's measurement (ν, P, F_v, C, …)
    and the moduli B (eq. 5.11) and G (eq. 5.12): by strain increments of both signs
    (:func:`graindem.protocols.probe.probe`, method 'dynamic'), or, method 'linear_response',
-   by FIRE relaxation to a stated force balance (:func:`graindem.protocols.fire.minimize`)
+   by FIRE relaxation to a stated force balance (:func:`graindem.protocols.fire.settle`)
    followed by the linear response of the relaxed contact network
    (:func:`graindem.protocols.linear_response.elastic_tensor`), which is the limit of the
    dynamic probe at vanishing amplitude and complete relaxation.
@@ -41,7 +41,7 @@ from graindem.measure import measure
 from graindem.packing import Sample as Gas
 from graindem.packing import random_sample
 from graindem.protocols.base import Phase, restore, take_snapshot
-from graindem.protocols.fire import minimize
+from graindem.protocols.fire import settle
 from graindem.protocols.linear_response import elastic_tensor
 from graindem.protocols.prepare import Preparation, prepare
 from graindem.protocols.probe import probe, stiffness_scale
@@ -134,9 +134,11 @@ def probe_state(settings: Probe, target: Simulation | dict) -> dict:
 
 def _linear_response(settings: Probe, target: Simulation | dict) -> dict:
     """Step 3 by linear response: FIRE brings the state to force balance at fixed box
-    (:func:`graindem.protocols.fire.minimize`, max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩ < ftol,
-    at most ``relaxation.max_steps`` iterations), then the tangent stiffness of its contact
-    network (:func:`graindem.protocols.linear_response.elastic_tensor`) gives, in Pa,
+    (:func:`graindem.protocols.fire.settle`, max_i max(|F_i|, |T_i|/r_i)/⟨|f_c|⟩ < ftol,
+    at most ``relaxation.max_steps`` iterations, the step cap from the contact network and
+    restarts on a ladder of tolerances, as the search for a target pressure relaxes), then
+    the tangent stiffness of its contact network
+    (:func:`graindem.protocols.linear_response.elastic_tensor`) gives, in Pa,
     B = δP/δε_v (eq. 5.11) and G = G_xy of pure shear (eq. 5.12) — the columns the dynamic
     probe fills — beside the isotropic (Voigt) average of the shear stiffness, the affine
     estimates, and B*, G*, P* = x/k* (eq. 5.9) where the linear law gives k*.
@@ -144,7 +146,7 @@ def _linear_response(settings: Probe, target: Simulation | dict) -> dict:
     ``relaxed`` is FIRE's convergence and ``response_converged`` that of the six solves;
     ``rattlers`` counts the spheres the response leaves out."""
     sim = restore(target) if isinstance(target, dict) else target
-    fire = minimize(sim, ftol=settings.ftol, max_steps=settings.relaxation.max_steps)
+    fire, _, fire_steps = settle(sim, settings.ftol, settings.relaxation.max_steps)
     t = elastic_tensor(sim)
     m = measure(sim)
     k_star = stiffness_scale(sim)
@@ -164,7 +166,7 @@ def _linear_response(settings: Probe, target: Simulation | dict) -> dict:
         "stiffness_scale": k_star, "bulk_modulus_star": star(t.bulk),
         "shear_modulus_star": star(t.shear_xy), "pressure_star": star(m.pressure),
         "criterion": "force", "threshold": settings.ftol, "relaxation": "fire",
-        "relaxed": fire.converged, "relaxation_steps": fire.steps,
+        "relaxed": fire.converged, "relaxation_steps": fire_steps,
         "relaxation_residual": fire.criterion,
         "response_converged": t.converged, "solver": t.solver,
         "rattlers": int(len(t.removed)), "response_contacts": t.contacts,

@@ -22,8 +22,10 @@ from typing import Any
 from graindem.materials import Material
 from graindem.studies.config import PRESETS, ContactLaw, Packing, Preparation, Probe, Study
 
-KEY_VERSION = 2
-"""Bumped whenever the meaning of a sample's parameters changes, so old results are not reused."""
+KEY_VERSION = 3
+"""Bumped whenever the meaning of a sample's parameters or of its results changes, so old
+results are not reused (3: frictional rattlers are spheres with fewer than 2 contacts, and the
+linear-response probe relaxes by :func:`graindem.protocols.fire.settle`)."""
 
 PARAMETER_COLUMNS = ("friction", "rubber_fraction", "rubber_stiffness", "seed")
 """The sweep axes, in the order the final table is sorted by."""
