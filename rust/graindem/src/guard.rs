@@ -82,15 +82,21 @@ pub const STEPS_PER_CONTACT: f64 = 50.0;
 const REPORTED: usize = 8;
 
 /// The reason an overlap stopped a run: `worst` relative to the smaller radius, over the limit
-/// `max_overlap_fraction`. When the step is already at or below the suggested t_c/50
-/// (`resolved`), the time step did not cause it and the report says what did: a scene compressed
-/// past what its spheres can take (a frictional packing of radius ratio 3 compressed to
-/// ν = 0.82 overlaps its smallest spheres by more than half their radius, `docs/results.md`),
-/// a collision faster than the Hertz limit was set for, or the initial positions.
-pub(crate) fn overlap_reason(worst: f64, max_overlap_fraction: f64, resolved: bool) -> String {
+/// `max_overlap_fraction`. When the step `dt` is already at or below the suggested t_c/50
+/// (`suggested_dt`), the time step did not cause it and the report says what did: a scene
+/// compressed past what its spheres can take (a frictional packing of radius ratio 3
+/// compressed to ν = 0.82 overlaps its smallest spheres by more than half their radius,
+/// `docs/results.md`), a collision faster than the Hertz limit was set for, or the initial
+/// positions.
+pub(crate) fn overlap_reason(
+    worst: f64,
+    max_overlap_fraction: f64,
+    dt: f64,
+    suggested_dt: Option<f64>,
+) -> String {
     let reached =
         format!("an overlap reached {worst:.3} of a radius (limit {max_overlap_fraction})");
-    if resolved {
+    if suggested_dt.is_some_and(|s| dt <= s) {
         format!(
             "{reached} at dt <= t_c/50: the scene pressed the spheres together (box \
              deformation, impact or initial positions), not the time step; raise \

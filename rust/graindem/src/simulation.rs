@@ -863,7 +863,8 @@ impl Simulation {
             overlap_reason(
                 worst,
                 self.params.max_overlap_fraction,
-                suggested_dt.is_some_and(|s| self.params.dt <= s),
+                self.params.dt,
+                suggested_dt,
             )
         } else {
             "a force became non-finite".to_string()
