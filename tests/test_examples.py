@@ -139,18 +139,24 @@ def test_oblique_relative_velocity_is_rejected():
 # ---- the compression diagnostic of docs/results.md, section (b) -----------------------------
 
 
-def test_the_compression_diagnostic_reads_overlaps_up_to_nu_max():
+@pytest.mark.parametrize(("extra", "nu_max"), [((), 0.82),
+                                            (("--rubber-fraction", "0.35", "--max-fraction",
+                                              "0.72"), 0.72)], ids=["glass", "mixture"])
+def test_the_compression_diagnostic_reads_overlaps_up_to_nu_max(extra, nu_max):
     """``examples/compression_overlaps.py`` on a small sample: one row per reading, ν rising to
-    ν_max = 0.82, and in every row largest ≥ 99th percentile ≥ mean > 0."""
+    ν_max, in every row largest ≥ 99th percentile ≥ mean > 0, and the worst pair's materials
+    named (both glass without rubber)."""
     out = subprocess.run(
         [sys.executable, str(EXAMPLES / "compression_overlaps.py"), "--particles", "64",
-         "--steps", "400", "--threads", "1"],
+         "--steps", "400", "--threads", "1", *extra],
         capture_output=True, text=True, check=True).stdout
     rows = [[c.strip() for c in line.strip("|").split("|")]
             for line in out.splitlines() if line.startswith("| 0.")]
     assert len(rows) == 40
     nu = [float(r[0]) for r in rows]
-    assert np.all(np.diff(nu) > 0) and nu[-1] == pytest.approx(0.82, abs=1e-4)
+    assert np.all(np.diff(nu) > 0) and nu[-1] == pytest.approx(nu_max, abs=1e-4)
     for r in rows:
         largest, mean, p99 = float(r[1]), float(r[2]), float(r[3])
         assert largest >= p99 >= mean > 0
+        if not extra:
+            assert r[4].count("(glass)") == 2
