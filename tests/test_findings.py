@@ -216,10 +216,11 @@ used beyond small strain, as the thesis's compression of rubber to ν = 0.82 imp
 RUBBER_FRICTION = 0.5
 """Table 6.2 gives both materials a tangential stiffness but no friction coefficient; μ = 0.5
 is assumed, as in ``examples/glass_rubber.toml``. Frictionless mixtures are not the thesis's
-case, and at N = 216 they are not a usable test of it: FIRE needs ~2e5 iterations for 50 and
-100 % rubber, and the converged minimum it finds depends on its step cap, with G_xy of the
-50 % mixture between 0.8e6 and 3.2e6 Pa (and tangent moduli of either sign) against 0.7e6 to
-1.1e6 Pa for pure rubber at ν = 0.70 (docs/results.md)."""
+case, and at N = 216 they are not a usable test of it: the converged minimum FIRE finds
+depends on its step cap, with G_xy of the 50 % mixture between 0.8e6 and 3.2e6 Pa (and
+tangent moduli of either sign) against 0.7e6 to 1.1e6 Pa for pure rubber at ν = 0.70, and
+with the probe's own relaxation the mixture's G_xy (1.13e6 Pa) is not below pure rubber's
+(1.17e6 Pa) (docs/results.md)."""
 
 
 @pytest.fixture(scope="module")
