@@ -643,7 +643,6 @@ impl Simulation {
                         w.damping_angular_velocity.as_slice(),
                     )),
                     radius: &w.radius,
-                    inv_radius: &w.inv_radius,
                     material: &w.material,
                     ids: &w.ids,
                     rank: &w.rank,

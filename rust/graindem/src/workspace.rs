@@ -35,8 +35,6 @@ pub(crate) struct Workspace {
     pub damping_velocity: Vec<Vec3>,
     pub damping_angular_velocity: Vec<Vec3>,
     pub radius: Vec<f64>,
-    /// 1/r, for the overlap test of the force pass.
-    pub inv_radius: Vec<f64>,
     pub mass: Vec<f64>,
     pub inertia: Vec<f64>,
     pub inv_mass: Vec<f64>,
@@ -82,7 +80,6 @@ impl Workspace {
                 Vec::new()
             },
             radius: p.radius.clone(),
-            inv_radius: p.radius.iter().map(|r| 1.0 / r).collect(),
             mass: p.mass.clone(),
             inertia: p.inertia.clone(),
             inv_mass: p.inv_mass.clone(),
@@ -114,7 +111,6 @@ impl Workspace {
         permute(&mut self.damping_velocity, source);
         permute(&mut self.damping_angular_velocity, source);
         permute(&mut self.radius, source);
-        permute(&mut self.inv_radius, source);
         permute(&mut self.mass, source);
         permute(&mut self.inertia, source);
         permute(&mut self.inv_mass, source);

@@ -127,7 +127,8 @@ struct Inputs {
 #[derive(Debug, Clone, Copy, Default)]
 struct Outputs {
     overlap: Lane,
-    /// The overlap relative to the smaller radius, as [`relative_overlap`] gives it.
+    /// The overlap relative to the smaller radius ([`relative_overlap`]), one division per
+    /// lane.
     relative: Lane,
     force: Lane3,
     torque_a: Lane3,
@@ -177,7 +178,7 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         );
         let out = pair::outcome::<T>(&s, s.trial.force, ra, rb);
         o.overlap[l] = g.overlap;
-        o.relative[l] = relative_to_smaller(g.overlap, ra, rb);
+        o.relative[l] = relative_overlap(g.overlap, ra, rb);
         o.force.set(l, out.force);
         if T::ACTIVE {
             o.torque_a.set(l, out.torque_i);
@@ -198,14 +199,6 @@ fn kernel<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             }
         }
     }
-}
-
-/// δ / min(r_a, r_b), the same bits as [`relative_overlap`]'s δ · max(1/r_a, 1/r_b): a correctly
-/// rounded 1/r falls as r grows, so the larger of the two reciprocals is that of the smaller
-/// radius. One division per lane of the kernel replaces two loads per pair in the scatter.
-#[inline(always)]
-fn relative_to_smaller(overlap: f64, ra: f64, rb: f64) -> f64 {
-    overlap * (1.0 / ra.min(rb))
 }
 
 /// Lane `l` of `o` for a pair that slides: `tangential::slip`'s spring and force.
@@ -536,7 +529,7 @@ impl Reader<'_> {
                 settle::<T>(springs, q, e, slots);
             }
             if d2 == 0.0 {
-                self.worst = self.worst.max(relative_overlap(inp, a, b, ra + rb));
+                self.worst = self.worst.max(relative_overlap(ra + rb, ra, rb));
             }
             pairs[l] = (q, a);
             l += touching as usize;
@@ -611,34 +604,6 @@ mod tests {
         sums.switch::<MindlinTangential>(lo + n, &mut block, &mut spare);
         let finite = finite::<MindlinTangential>(&block);
         (f, t, finite)
-    }
-
-    #[test]
-    fn the_overlap_relative_to_the_smaller_radius_has_the_bits_of_the_larger_reciprocal() {
-        // Radii over twelve decades, from a 64-bit LCG, and neighbours one ulp
-        // apart, where the two reciprocals may round to the same value.
-        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
-        let mut next = || {
-            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for _ in 0..100_000 {
-            let ra = 10f64.powf(12.0 * next() - 8.0);
-            let rb = if next() < 0.2 {
-                f64::from_bits(ra.to_bits() + 1)
-            } else {
-                10f64.powf(12.0 * next() - 8.0)
-            };
-            let overlap = (ra + rb) * next();
-            let expected = overlap * (1.0 / ra).max(1.0 / rb);
-            for (a, b) in [(ra, rb), (rb, ra)] {
-                assert_eq!(
-                    relative_to_smaller(overlap, a, b).to_bits(),
-                    expected.to_bits(),
-                    "overlap {overlap:e}, radii {a:e}, {b:e}"
-                );
-            }
-        }
     }
 
     #[test]

@@ -81,8 +81,6 @@ pub struct ForceInputs<'a> {
     /// Velocities the dashpots see when the integrator predicts them (`None`: `velocity`).
     pub damping: Option<(&'a [Vec3], &'a [Vec3])>,
     pub radius: &'a [f64],
-    /// 1/r of each particle.
-    pub inv_radius: &'a [f64],
     pub material: &'a [u32],
     /// Particle id of each internal index.
     pub ids: &'a [u32],
@@ -337,7 +335,7 @@ fn prefetch_partners<T: TangentialLaw, const PREDICTED: bool>(
 }
 
 /// Prefetches what a pass will read of the partner of entry `e` (its position, velocity,
-/// radius and 1/r, with friction its spin, with several materials its material, with predicted
+/// radius, with friction its spin, with several materials its material, with predicted
 /// dashpot velocities those) and where it will add the partner's share: its mirror slot, or
 /// its force and torque in the block. `single`: the scene has one material.
 #[inline(always)]
@@ -352,7 +350,6 @@ fn prefetch_partner<T: TangentialLaw, const PREDICTED: bool>(
     prefetch(inp.position, b);
     prefetch(inp.velocity, b);
     prefetch(inp.radius, b);
-    prefetch(inp.inv_radius, b);
     if T::ACTIVE {
         prefetch(inp.angular_velocity, b);
     }
@@ -536,7 +533,6 @@ pub fn pair_pass<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         inp.velocity.len(),
         inp.angular_velocity.len(),
         inp.radius.len(),
-        inp.inv_radius.len(),
         inp.material.len(),
         inp.ids.len(),
         torque.len(),
@@ -795,11 +791,13 @@ fn settle<T: TangentialLaw>(springs: &mut [Vec3], q: usize, e: Entry, slots: Slo
     }
 }
 
-/// `overlap` relative to the smaller radius of a and b (a product with 1/r: this only feeds the
-/// overlap limit).
+/// `overlap` relative to the smaller of the radii `ra`, `rb`: δ · (1 / min(r_a, r_b)), which
+/// only feeds the overlap limit. It has the bits of δ · max(1/r_a, 1/r_b), the form the pass
+/// used while it kept an array of 1/r: a correctly rounded 1/r never rises as r grows, so the
+/// larger reciprocal is that of the smaller radius.
 #[inline(always)]
-fn relative_overlap(inp: &ForceInputs<'_>, a: usize, b: usize, overlap: f64) -> f64 {
-    overlap * at(inp.inv_radius, a).max(at(inp.inv_radius, b))
+fn relative_overlap(overlap: f64, ra: f64, rb: f64) -> f64 {
+    overlap * (1.0 / ra.min(rb))
 }
 
 /// Evaluates the own pairs of the particle at `m` in `block`: their sum goes to its force and
@@ -841,7 +839,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
         let d2 = branch.norm_squared();
         if !ContactGeometry::touches(d2, ra, rb) {
             if let Some(overlap) = settle_apart::<T>(springs, q, e, d2, (ra, rb), slots) {
-                worst = worst.max(relative_overlap(inp, a, b, overlap));
+                worst = worst.max(relative_overlap(overlap, ra, rb));
                 if let Some(rec) = record.as_deref_mut() {
                     let force = PairForce {
                         overlap,
@@ -873,7 +871,7 @@ fn own_pairs<N: NormalLaw, T: TangentialLaw, const PREDICTED: bool>(
             inp.slip_dt,
         );
         block.add_partner::<T>(e, out.force, out.torque_j, slots);
-        worst = worst.max(relative_overlap(inp, a, b, g.overlap));
+        worst = worst.max(relative_overlap(g.overlap, ra, rb));
         if inp.sum_contact_forces {
             summary.count_contact(out.overlap, &out.force);
         }
@@ -927,4 +925,37 @@ pub fn complete(
                 one(lo + m, fk, tk);
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_overlap_relative_to_the_smaller_radius_has_the_bits_of_the_larger_reciprocal() {
+        // Radii over twelve decades, from a 64-bit LCG, and neighbours one ulp
+        // apart, where the two reciprocals may round to the same value.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..100_000 {
+            let ra = 10f64.powf(12.0 * next() - 8.0);
+            let rb = if next() < 0.2 {
+                f64::from_bits(ra.to_bits() + 1)
+            } else {
+                10f64.powf(12.0 * next() - 8.0)
+            };
+            let overlap = (ra + rb) * next();
+            let expected = overlap * (1.0 / ra).max(1.0 / rb);
+            for (a, b) in [(ra, rb), (rb, ra)] {
+                assert_eq!(
+                    relative_overlap(overlap, a, b).to_bits(),
+                    expected.to_bits(),
+                    "overlap {overlap:e}, radii {a:e}, {b:e}"
+                );
+            }
+        }
+    }
 }
