@@ -83,6 +83,8 @@ def reading(sim: Simulation) -> str:
     """One row: ν, the overlaps relative to the smaller radius, the worst pair, E_kin/E_el."""
     c, r = sim.contacts(), sim.radius
     i, j = c["i"], c["j"]
+    if len(i) == 0:
+        return f"| {sim.volume_fraction():.4f} | no contacts | | | | |"
     rel = c["overlap"] / np.minimum(r[i], r[j])
     m = int(np.argmax(rel))
     e = sim.energies()
@@ -91,7 +93,7 @@ def reading(sim: Simulation) -> str:
     names = [sim.materials[k].name for k in sim.material[[i[m], j[m]]]]
     return (f"| {sim.volume_fraction():.4f} | {rel[m]:.3f} | {rel.mean():.3f} | "
             f"{np.quantile(rel, 0.99):.3f} | {r[i[m]] * 1e3:.2f} ({names[0]}) / "
-            f"{r[j[m]] * 1e3:.2f} ({names[1]}) | {kinetic / elastic:.2e} |")
+            f"{r[j[m]] * 1e3:.2f} ({names[1]}) | {kinetic / max(elastic, 1e-300):.2e} |")
 
 
 class Printer(Recorder):
