@@ -37,7 +37,7 @@ import dataclasses
 import numpy as np
 
 from graindem.materials import BACKGROUND_DAMPING, GLASS, RUBBER_1, THESIS_TIME_STEP
-from graindem.measure import Measurement, measure
+from graindem.measure import Measurement
 from graindem.packing import random_sample
 from graindem.protocols.base import Phase, Recorder, run_phase
 from graindem.protocols.prepare import THESIS_MAX_FRACTION, THESIS_PLATEAU_FRACTION
@@ -79,29 +79,29 @@ def prepared(args: argparse.Namespace) -> Simulation:
     return sim
 
 
-def reading(sim: Simulation) -> str:
-    """One row: ν, the overlaps relative to the smaller radius, the worst pair, E_kin/E_el."""
+def reading(sim: Simulation, m: Measurement) -> str:
+    """One row: ν, the overlaps relative to the smaller radius, the worst pair, and E_kin/E_el
+    of the state's measurement ``m``."""
     c, r = sim.contacts(), sim.radius
     i, j = c["i"], c["j"]
     if len(i) == 0:
-        return f"| {sim.volume_fraction():.4f} | no contacts | | | | |"
+        return f"| {m.volume_fraction:.4f} | no contacts | | | | |"
     rel = c["overlap"] / np.minimum(r[i], r[j])
-    m = int(np.argmax(rel))
-    e = sim.energies()
-    kinetic = e["kinetic_translational"] + e["kinetic_rotational"]
-    elastic = e["elastic_normal"] + e["elastic_tangential"]
-    names = [sim.materials[k].name for k in sim.material[[i[m], j[m]]]]
-    return (f"| {sim.volume_fraction():.4f} | {rel[m]:.3f} | {rel.mean():.3f} | "
-            f"{np.quantile(rel, 0.99):.3f} | {r[i[m]] * 1e3:.2f} ({names[0]}) / "
-            f"{r[j[m]] * 1e3:.2f} ({names[1]}) | {kinetic / max(elastic, 1e-300):.2e} |")
+    w = int(np.argmax(rel))
+    names = [sim.materials[k].name for k in sim.material[[i[w], j[w]]]]
+    return (f"| {m.volume_fraction:.4f} | {rel[w]:.3f} | {rel.mean():.3f} | "
+            f"{np.quantile(rel, 0.99):.3f} | {r[i[w]] * 1e3:.2f} ({names[0]}) / "
+            f"{r[j[w]] * 1e3:.2f} ({names[1]}) | "
+            f"{m.kinetic_energy / max(m.elastic_energy, 1e-300):.2e} |")
 
 
 class Printer(Recorder):
-    """Prints a :func:`reading` at each of :func:`run_phase`'s records instead of keeping one."""
+    """A :class:`Recorder` that also prints a :func:`reading` of each state it records."""
 
     def record(self, sim: Simulation, phase: str) -> Measurement:
-        print(reading(sim), flush=True)
-        return measure(sim)
+        m = super().record(sim, phase)
+        print(reading(sim, m), flush=True)
+        return m
 
 
 def main() -> None:
