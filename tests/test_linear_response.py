@@ -214,6 +214,55 @@ def test_friction_with_sticking_contacts_matches_the_dynamic_probe():
     assert e.bulk_affine > e.bulk and e.shear_xy_affine > e.shear_xy
 
 
+def test_pairs_without_friction_carry_no_tangential_stiffness():
+    """A pair with μ_s = 0 has the Coulomb bound μ_s f_n = 0, so its tangential force is zero
+    under any strain, whatever the tangential law. Spheres of μ = 100 (every contact between
+    two of them sticks) mixed one for one with spheres of μ = 0 (every other pair slides),
+    relaxed with the tangential law: the linear response, with tangential springs on the
+    sticking pairs only, matches the dynamic probe strained through the velocity gradient.
+    Error budget as in the all-sticking test above (1e-3 asserted; measured 7e-9 and 2e-8). Taking
+    the sliding pairs as sticking springs, as the response did before, gave B 15 % and G_xy 2.4
+    times too large on this packing, and counted 571 contacts at the Coulomb limit."""
+    base = packing(200, 2, fraction_max=0.72, material=LINEAR_GLASS.replace(friction=0.5))
+    mixed = Simulation(radius=base.radius, position=base.position,
+                       materials=[LINEAR_GLASS.replace(friction=100.0), LINEAR_GLASS],
+                       material=np.arange(base.n) % 2, tangential="linear", dt=base.dt,
+                       box=base.box, threads=1)
+    assert mixed.frictional and rattler_threshold(mixed) == 2
+    assert minimize(mixed, ftol=1e-12).converged
+    e = elastic_tensor(mixed)
+    assert e.converged and e.solver == "gmres" and e.at_coulomb_limit == 0
+    b_probe = np.trace(probe(mixed, ISOTROPIC, 1e-6, ftol=1e-12, rate_steps=10)) / 3
+    s = probe(mixed, PURE_SHEAR, 1e-6, ftol=1e-12, rate_steps=10)
+    g_probe = (s[0, 0] - s[1, 1]) / 2
+    print(f"mixed friction: B = {e.bulk:.4e} (probe {b_probe:.4e}), "
+          f"G_xy = {e.shear_xy:.4e} (probe {g_probe:.4e})")
+    assert b_probe == pytest.approx(e.bulk, rel=1e-3)
+    assert g_probe == pytest.approx(e.shear_xy, rel=1e-3)
+
+
+def test_a_tangential_law_without_friction_responds_as_frictionless(branch):
+    """With μ_s = 0 for every pair a tangential law carries nothing: the scene is not
+    frictional, its rattlers need 4 contacts, and its linear response is the frictionless one
+    on the same positions, to the bit."""
+    sim, states = branch
+    sim._engine.import_state(states[-1][1])
+    assert LINEAR_GLASS.friction == 0
+
+    def scene(tangential: str) -> Simulation:
+        return Simulation(radius=sim.radius, position=sim.position, materials=[LINEAR_GLASS],
+                          tangential=tangential, dt=sim.dt, box=sim.box, threads=1)
+
+    e = elastic_tensor(scene("none"))
+    assert e.removed.size > 0
+    for tangential in ("linear", "mindlin"):
+        with_law = scene(tangential)
+        assert not with_law.frictional and rattler_threshold(with_law) == 4
+        t = elastic_tensor(with_law)
+        assert np.array_equal(t.stiffness, e.stiffness), tangential
+        assert np.array_equal(t.removed, e.removed) and t.at_coulomb_limit == 0
+
+
 def test_hertz_packing_with_and_without_mindlin_friction_matches_the_dynamic_probe():
     """The Hertz law (glass, Table 5.2) enters through its tangent stiffness (3/2) k_H δ^{1/2};
     with Mindlin's tangential law k_t = kt·sqrt(R δ) also through ∂k_t/∂δ = k_t/(2δ) acting on

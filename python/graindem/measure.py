@@ -122,8 +122,9 @@ def rattlers(i: np.ndarray, j: np.ndarray, n: int,
 
 def rattler_threshold(sim: Simulation) -> int:
     """The fewest contacts that hold a sphere of ``sim``: :data:`FRICTIONAL_RATTLER_CONTACTS`
-    when its contacts have a tangential law, :data:`RATTLER_CONTACTS` without."""
-    return RATTLER_CONTACTS if sim.tangential == "none" else FRICTIONAL_RATTLER_CONTACTS
+    when its contacts can carry tangential forces (:attr:`Simulation.frictional`),
+    :data:`RATTLER_CONTACTS` otherwise."""
+    return FRICTIONAL_RATTLER_CONTACTS if sim.frictional else RATTLER_CONTACTS
 
 
 def coordination(i: np.ndarray, j: np.ndarray, n: int) -> float:

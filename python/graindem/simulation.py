@@ -566,6 +566,18 @@ class Simulation:
         return self._engine.material
 
     @property
+    def frictional(self) -> bool:
+        """Whether contacts can carry a tangential force: a tangential law, and a pair of the
+        materials the particles have with μ_s > 0 (μ_ij = min(μ_i, μ_j)). A pair with μ_s = 0
+        slides at any tangential increment, so without such a pair the scene responds as a
+        frictionless one (its linear response has no rotations, its rattlers need 4 contacts).
+        """
+        if self.tangential == "none" or self._pair_si is None:
+            return False
+        present = np.unique(self.material)
+        return bool((self._pair_si["friction_static"][np.ix_(present, present)] > 0).any())
+
+    @property
     def box(self) -> np.ndarray | None:
         """(3, 3) box matrix, columns are the box vectors [m]; None in open space."""
         return self._si(self._engine.box_matrix, U.LENGTH)

@@ -5,10 +5,13 @@ every sphere plus a non-affine relaxation that restores force balance. To first 
 relaxation solves H q = g(δε), where H is the stiffness (Hessian) of the contact network — normal
 springs k_n (linear law k, eq. 3.3; Hertz (3/2) k_H δ^{1/2}, eq. 3.12), the geometric terms of the
 pre-existing contact forces, and with friction the tangential springs of sticking contacts with
-the rotations of the spheres — and g the forces the affine motion leaves unbalanced. The stress
-change σ = (1/V) Σ l ⊗ f (eq. 5.4, compression positive) then gives the tangent stiffness C of
-the cell, δσ = C δε, with the strain also compression positive, Voigt order xx, yy, zz, yz, xz,
-xy and engineering shear strains. The engine's ``graindem::response`` module gives the formulas.
+the rotations of the spheres (a pair with μ_s = 0 slides under any increment and carries no
+tangential spring; without a pair of μ_s > 0 the response is the frictionless one,
+:attr:`graindem.Simulation.frictional`) — and g the forces the affine motion leaves
+unbalanced. The stress change σ = (1/V) Σ l ⊗ f (eq. 5.4, compression positive) then gives
+the tangent stiffness C of the cell, δσ = C δε, with the strain also compression positive, Voigt
+order xx, yy, zz, yz, xz, xy and engineering shear strains. The engine's ``graindem::response``
+module gives the formulas.
 
 Reported moduli:
 
@@ -20,7 +23,8 @@ Reported moduli:
 and beside each its affine (Voigt, uniform-strain) estimate on the same contacts, which is what
 C would be if the spheres followed the box (Kruyt & Rothenburg's estimate in tensor form).
 
-Rattlers (fewer than 4 contacts without friction, fewer than 2 with it, removed recursively) are
+Rattlers (fewer than 4 contacts without friction, fewer than 2 with it,
+:func:`graindem.measure.rattler_threshold`, removed recursively) are
 left out and listed in ``removed``. The state should be relaxed first
 (:func:`graindem.protocols.fire.minimize`); it is not changed.
 """
@@ -50,8 +54,8 @@ class ElasticTensor:
         stress: (3, 3) σ of the retained contacts [Pa]; ``pressure`` its trace / 3.
         removed: indices of the rattlers left out.
         contacts: contacts of the retained network.
-        at_coulomb_limit: of which at |f_t| = μ f_n (kept as sticking springs: the elastic
-            branch).
+        at_coulomb_limit: of which at |f_t| = μ_s f_n > 0 (kept as sticking springs: the
+            elastic branch; pairs with μ_s = 0 are not counted, they carry no spring).
         solver: 'cg' (symmetric H) or 'gmres' (tangential pre-forces make H non-symmetric).
         asymmetry: max |H − Hᵀ| / max |H|.
         iterations, residuals: matrix–vector products and final relative residual per solve.

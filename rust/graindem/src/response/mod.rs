@@ -19,8 +19,8 @@
 //!
 //! Rattlers are removed first ([`network`]). The solve uses conjugate gradients ([`cg`]) when H is
 //! symmetric (frictionless, or friction without tangential pre-force) and GMRES ([`gmres`])
-//! otherwise; contacts at the Coulomb limit are kept as sticking springs (the elastic, reversible
-//! branch) and counted.
+//! otherwise; contacts at the Coulomb limit μ_s f_n > 0 are kept as sticking springs (the
+//! elastic, reversible branch) and counted; pairs with μ_s = 0 carry no tangential stiffness.
 
 pub mod bsr;
 pub mod cg;
@@ -127,7 +127,7 @@ pub struct ElasticResponse {
     pub removed: Vec<u32>,
     /// Contacts of the retained network.
     pub contacts: usize,
-    /// Of which at the Coulomb limit (treated as sticking).
+    /// Of which at the Coulomb limit μ_s f_n > 0 (treated as sticking).
     pub at_coulomb_limit: usize,
     pub solver: Solver,
     /// max |H − Hᵀ| / max |H|.
@@ -248,9 +248,23 @@ mod tests {
 
     /// A 3×3×3 FCC crystal of spheres of radius ≈ 1 (±5 %) at nearest-neighbour distance 1.9,
     /// each centre moved by up to 0.02: every sphere keeps about twelve contacts, so the network
-    /// has no rattler. With friction the springs are loaded by a short run from random
-    /// velocities (μ = 10: none slides), then the velocities are set to zero.
+    /// has no rattler. A short run from random velocities loads the springs (μ = 10: none
+    /// slides), then the velocities are set to zero.
     fn crystal(normal: NormalModel, tangential: TangentialModel, seed: u64) -> Simulation {
+        crystal_of(normal, tangential, seed, [STICKING, STICKING])
+    }
+
+    /// μ_s of a pair in which no spring slides in the crystal's loading run.
+    const STICKING: f64 = 10.0;
+
+    /// The crystal with spheres of two materials, alternately, of friction `mu` (a pair has the
+    /// smaller of its two, as `graindem.materials` mixes them).
+    fn crystal_of(
+        normal: NormalModel,
+        tangential: TangentialModel,
+        seed: u64,
+        mu: [f64; 2],
+    ) -> Simulation {
         let mut s = seed;
         let a = 1.9 * 2f64.sqrt();
         let basis = [
@@ -283,22 +297,23 @@ mod tests {
             NormalModel::Linear => (1e5, 2e4),
             NormalModel::Hertz => (2.4e4, 2e4),
         };
-        let table = PairTable::single(PairParams {
+        let pair = |a: usize, b: usize| PairParams {
             stiffness,
             damping: 0.0,
             tangential_stiffness: kt,
             tangential_damping: 0.0,
-            friction_static: 10.0,
-            friction_dynamic: 10.0,
-        })
-        .unwrap();
+            friction_static: mu[a].min(mu[b]),
+            friction_dynamic: mu[a].min(mu[b]),
+        };
+        let table =
+            PairTable::new(2, vec![pair(0, 0), pair(0, 1), pair(1, 0), pair(1, 1)]).unwrap();
         let init = ParticlesInit {
             position,
             velocity: velocity.clone(),
             angular_velocity: velocity,
             radius,
             mass: vec![8.0; n],
-            material: vec![0; n],
+            material: (0..n as u32).map(|p| p % 2).collect(),
             fixed: vec![false; n],
         };
         let model = ContactModel {
@@ -322,9 +337,7 @@ mod tests {
             params,
         )
         .unwrap();
-        if model.has_friction() {
-            sim.run(30).unwrap();
-        }
+        sim.run(30).unwrap();
         sim.set_velocities(vec![Vec3::zeros(); n]).unwrap();
         sim.set_angular_velocities(vec![Vec3::zeros(); n]).unwrap();
         sim
@@ -367,11 +380,14 @@ mod tests {
     /// ≈ 1e4–1e5, ≈ 1e-9 relative. 1e-6 leaves room and still catches any missing term (each
     /// pre-force term is ≈ f/(k|l|) ≈ 5 % of the stiffness).
     fn check_linearisation(normal: NormalModel, tangential: TangentialModel) {
-        let mut sim = crystal(normal, tangential, 7);
+        check_linearisation_of(crystal(normal, tangential, 7));
+    }
+
+    fn check_linearisation_of(mut sim: Simulation) {
         let net = Network::of(&sim).unwrap();
         assert!(net.removed.is_empty(), "the crystal has no rattler");
         let h = Hessian::assemble(&net);
-        if tangential != TangentialModel::Frictionless {
+        if net.contacts.iter().any(|c| c.tangential_stiffness > 0.0) {
             assert!(!h.symmetric(), "the springs are loaded");
         }
         let mut s = 99;
@@ -416,6 +432,50 @@ mod tests {
     #[test]
     fn linearisation_matches_the_engine_hertz_mindlin_with_loaded_springs() {
         check_linearisation(NormalModel::Hertz, TangentialModel::Mindlin);
+    }
+
+    /// Glass-like spheres (μ = 10) mixed with frictionless ones: the pairs with μ_s = 0 (all
+    /// but those of two glass-like spheres) slide at any tangential increment, so the engine's forces give them no
+    /// tangential stiffness, and neither may the linearisation.
+    #[test]
+    fn linearisation_matches_the_engine_with_frictionless_pairs() {
+        for tangential in [TangentialModel::Linear, TangentialModel::Mindlin] {
+            let sim = crystal_of(NormalModel::Hertz, tangential, 7, [STICKING, 0.0]);
+            let net = Network::of(&sim).unwrap();
+            assert!(net.rotation);
+            let (glass, slipping): (Vec<&network::NetworkContact>, Vec<_>) = net
+                .contacts
+                .iter()
+                .partition(|c| c.i % 2 == 0 && c.j % 2 == 0);
+            assert!(glass.iter().all(|c| c.tangential_stiffness > 0.0));
+            assert!(!slipping.is_empty());
+            assert!(slipping.iter().all(|c| c.tangential_stiffness == 0.0
+                && c.tangential_force == Vec3::zeros()
+                && !c.at_coulomb_limit));
+            check_linearisation_of(sim);
+        }
+    }
+
+    /// With μ_s = 0 for every pair a tangential law changes nothing: the response is the
+    /// frictionless one, without rotations, to the bit.
+    #[test]
+    fn a_tangential_law_without_friction_responds_as_frictionless() {
+        let params = ResponseParams::default();
+        let frictionless = crystal_of(
+            NormalModel::Hertz,
+            TangentialModel::Frictionless,
+            3,
+            [0.0; 2],
+        )
+        .elastic_response(&params)
+        .unwrap();
+        for tangential in [TangentialModel::Linear, TangentialModel::Mindlin] {
+            let sim = crystal_of(NormalModel::Hertz, tangential, 3, [0.0; 2]);
+            assert!(!Network::of(&sim).unwrap().rotation);
+            let r = sim.elastic_response(&params).unwrap();
+            assert_eq!(r.stiffness, frictionless.stiffness);
+            assert_eq!(r.at_coulomb_limit, 0);
+        }
     }
 
     #[test]

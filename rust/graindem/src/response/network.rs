@@ -7,7 +7,14 @@
 //!   (3/2) k_H δ^{1/2} (eq. 3.12);
 //! - tangential force f_t = −k_t ξ from the stored spring ξ (thesis §3.2.4; the dashpots are
 //!   silent at rest), stiffness k_t and its slope k_t' = ∂k_t/∂δ (0 for a constant k_t,
-//!   k_t/(2δ) for Mindlin's k_t ∝ δ^{1/2}).
+//!   k_t/(2δ) for Mindlin's k_t ∝ δ^{1/2}) — for a pair with μ_s > 0 only. A pair with
+//!   μ_s = 0 has a Coulomb bound μ_s f_n = 0: every tangential increment slides, so it carries
+//!   neither tangential force nor stiffness, whatever the tangential law.
+//!
+//! Rotations are degrees of freedom when some contact can carry a tangential force: a
+//! tangential law and a pair of the scene's materials with μ_s > 0 ([`frictional`]). A scene
+//! whose every pair has μ_s = 0 responds as a frictionless one, with or without a tangential
+//! law.
 //!
 //! Rattlers: a frictionless sphere needs at least d + 1 = 4 contacts to be held in three
 //! dimensions, a frictional one at least 2 (a sphere with one contact carries no force at
@@ -108,7 +115,7 @@ impl Network {
                 "the linear response needs every particle mobile",
             ));
         }
-        let rotation = model.has_friction();
+        let rotation = frictional(sim);
         let mut contacts = Vec::new();
         {
             for (i, j, image, spring) in sim.pairs_by_id() {
@@ -129,16 +136,21 @@ impl Network {
                         HertzKuwabaraKono::stiffness(pp, g.overlap, g.d_eff),
                     ),
                 };
-                let (kt, log_slope) = match model.tangential {
-                    TangentialModel::Frictionless => (0.0, 0.0),
-                    TangentialModel::Linear => (pp.tangential_stiffness, 0.0),
-                    TangentialModel::Mindlin => (
+                // A pair with μ_s = 0 slides at any tangential increment (module doc).
+                let sticks = rotation && pp.friction_static > 0.0;
+                let (kt, log_slope) = match (sticks, model.tangential) {
+                    (false, _) | (true, TangentialModel::Frictionless) => (0.0, 0.0),
+                    (true, TangentialModel::Linear) => (pp.tangential_stiffness, 0.0),
+                    (true, TangentialModel::Mindlin) => (
                         pp.tangential_stiffness * (0.25 * g.d_eff * g.overlap).sqrt(),
                         0.5 / g.overlap,
                     ),
                 };
-                let xi = rotate_into_plane(&spring, &g.normal);
-                let tangential_force = -xi * kt;
+                let tangential_force = if sticks {
+                    -rotate_into_plane(&spring, &g.normal) * kt
+                } else {
+                    Vec3::zeros()
+                };
                 let limit = pp.friction_static * normal_force.max(0.0);
                 contacts.push(NetworkContact {
                     i,
@@ -149,7 +161,7 @@ impl Network {
                     tangential_force,
                     tangential_stiffness: kt,
                     tangential_log_slope: log_slope,
-                    at_coulomb_limit: rotation
+                    at_coulomb_limit: sticks
                         && tangential_force.norm() >= (1.0 - COULOMB_MARGIN) * limit,
                 });
             }
@@ -171,6 +183,24 @@ impl Network {
     pub fn at_coulomb_limit(&self) -> usize {
         self.contacts.iter().filter(|c| c.at_coulomb_limit).count()
     }
+}
+
+/// Whether the contacts of `sim` can carry tangential forces: a tangential law, and a pair of
+/// the materials its particles have with μ_s > 0.
+pub fn frictional(sim: &Simulation) -> bool {
+    let has_law = sim.model.is_some_and(|m| m.has_friction());
+    let n = sim.table.n_materials();
+    let mut present = vec![false; n];
+    for &m in &sim.particles.material {
+        present[m as usize] = true;
+    }
+    let present: Vec<u32> = (0..n as u32).filter(|&m| present[m as usize]).collect();
+    has_law
+        && present.iter().any(|&a| {
+            present
+                .iter()
+                .any(|&b| sim.table.get(a, b).friction_static > 0.0)
+        })
 }
 
 /// Removes particles with fewer than `z_min` contacts, repeatedly; returns each particle's index
