@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from _packings import packing
 
-from graindem import BACKGROUND_DAMPING, LINEAR_GLASS, SI, Simulation
+from graindem import BACKGROUND_DAMPING, GLASS, LINEAR_GLASS, SI, Simulation
 from graindem.materials import pair_parameters
 from graindem.protocols.fire import (
     ROTATION_FACTOR,
@@ -104,6 +104,26 @@ def test_the_network_step_cap_is_half_the_gershgorin_estimate(friction):
     assert network_step_cap(sim) > 10
     sim.position = [[0.0, 0.0, 0.0], [3.1e-3, 0.0, 0.0]]
     assert network_step_cap(sim) == 10.0
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_the_network_step_cap_takes_mindlin_springs_at_their_overlap(friction):
+    """The Mindlin spring of Hertz glass, k_t = k_t,pair sqrt(R δ) with R = r_1 r_2/(r_1 + r_2)
+    (k_t,pair in Pa), enters the Gershgorin estimate as k_n = (3/2) E* sqrt(4 R) δ^{1/2} does;
+    with μ = 0 the spring slides at once and adds nothing."""
+    glass = GLASS.replace(friction=friction)
+    radius = np.array([1e-3, 2e-3])
+    sim = Simulation(radius=radius, position=[[0.0, 0.0, 0.0], [2.99e-3, 0.0, 0.0]],
+                     materials=[glass], law="hertz", tangential="mindlin", dt=1e-9, units=SI,
+                     box=[0.02] * 3)
+    pair = pair_parameters(glass, glass, "hertz")
+    reduced, overlap = 2e-3 / 3, 1e-5
+    k = 1.5 * pair["stiffness"] * math.sqrt(4 * reduced * overlap)
+    if friction:
+        k += ROTATION_FACTOR * pair["tangential_stiffness"] * math.sqrt(reduced * overlap)
+    m = glass.density * 4.0 / 3.0 * math.pi * radius**3
+    omega = math.sqrt(k * (1.0 / m[0] + 1.0 / math.sqrt(m[0] * m[1])))
+    assert network_step_cap(sim) == pytest.approx(1.0 / (omega * sim.dt), rel=1e-9)
 
 
 def test_settle_reaches_the_static_state_of_minimize(strained):

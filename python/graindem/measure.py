@@ -177,6 +177,25 @@ def contact_stiffness(sim: Simulation) -> np.ndarray:
     return k
 
 
+def tangential_stiffness(sim: Simulation) -> np.ndarray:
+    """Tangential spring stiffness k_t of each current contact [N/m]: the pair's k_t (linear
+    law, §3.2.4) or k_t sqrt(d_eff δ/4) (Mindlin, k_t of the pair in Pa); 0 for a pair with
+    μ_s = 0, which slides at any tangential increment, and without a tangential law."""
+    c = sim.contacts()
+    if sim.law is None or sim.tangential == "none" or len(c["i"]) == 0:
+        return np.zeros(len(c["i"]))
+    mats, n_mat = sim.material, len(sim.materials)
+    pairs = [[pair_parameters(sim.materials[a], sim.materials[b], sim.law) for b in range(n_mat)]
+             for a in range(n_mat)]
+    kt = np.array([[p["tangential_stiffness"] if p["friction_static"] > 0 else 0.0 for p in row]
+                   for row in pairs])[mats[c["i"]], mats[c["j"]]]
+    if sim.tangential == "mindlin":
+        r = sim.radius
+        ri, rj = r[c["i"]], r[c["j"]]
+        kt = kt * np.sqrt(ri * rj / (ri + rj) * c["overlap"])
+    return kt
+
+
 # ---- the bundle ------------------------------------------------------------------------------
 
 

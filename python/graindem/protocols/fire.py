@@ -21,8 +21,8 @@ the contact network, half the estimate 2/ω_max of the network's stability limit
 
     ω_max² = max_i Σ_{c∋i} (k_n + 3.5 k_t)(1/m_i + 1/sqrt(m_i m_j))
 
-(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring,
-3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt; and
+(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring
+of the contact, :func:`graindem.measure.tangential_stiffness`, 3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt; and
 restarted on a ladder of tolerances 1e-4, 1e-5, … down to ``ftol`` (each restart sets v = 0,
 Δt = Δt₀, α = α_start, which takes FIRE out of the slow oscillation it can settle into near
 jamming). Rubber contacts allow steps 25 times those of glass at the glass time step; with the
@@ -51,8 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindem import units as U
-from graindem.materials import pair_parameters
-from graindem.measure import contact_stiffness
+from graindem.measure import contact_stiffness, tangential_stiffness
 from graindem.simulation import Simulation
 
 # FIRE 2.0 defaults (Guénolé et al. 2020, Table 1).
@@ -186,12 +185,7 @@ def network_step_cap(sim: Simulation) -> float:
     if len(c["i"]) == 0:
         return least
     i, j = c["i"], c["j"]
-    k = contact_stiffness(sim)
-    if sim.tangential != "none":
-        n = len(sim.materials)
-        kt = np.array([[pair_parameters(sim.materials[a], sim.materials[b], sim.law)
-                        ["tangential_stiffness"] for b in range(n)] for a in range(n)])
-        k = k + ROTATION_FACTOR * kt[sim.material[i], sim.material[j]]
+    k = contact_stiffness(sim) + ROTATION_FACTOR * tangential_stiffness(sim)
     m = sim.mass
     cross = k / np.sqrt(m[i] * m[j])
     row = np.zeros(len(m))
