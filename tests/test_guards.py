@@ -67,6 +67,30 @@ def test_a_stiff_tangential_spring_can_set_the_limit():
     assert lim["dt_max"] == pytest.approx(2.0 / omega_t, rel=ROUND_OFF)
 
 
+def test_a_tangential_spring_without_friction_sets_no_limit():
+    """With μ = 0 the spring slides at once and exerts no force, whatever its stiffness: the
+    normal contact sets the limit. At 1.3 times the spring's would-be limit an oblique
+    collision runs through without a torque (the spins stay exactly zero), while the same
+    scene with μ = 0.5 is refused."""
+    slippery = LINEAR_GLASS.replace(tangential_stiffness=1e8, tangential_damping=0.0,
+                                    damping=0.0)
+    lim = pair(slippery, dt=1e-8, tangential="linear").stability_limit()
+    omega_n, omega_t = math.sqrt(1e8 / M_IJ), math.sqrt(3.5 * 1e8 / M_IJ)
+    assert lim["limited_by"] == "normal contact of materials 0 and 0"
+    assert lim["dt_max"] == pytest.approx(2.0 / omega_n, rel=ROUND_OFF)
+    def oblique(material):
+        return Simulation(radius=[R, R], position=[[0, 0, 0], [2 * R + 0.1e-3, 0.5 * R, 0]],
+                          velocity=[[1.0, 0.3, 0.0], [-1.0, -0.3, 0.0]], materials=[material],
+                          tangential="linear", dt=1.3 * 2.0 / omega_t)
+
+    sim = oblique(slippery)
+    sim.run_for(0.2e-3)  # the gap closes in 0.05 ms; a contact lasts π/ω_n ≈ 0.6 μs
+    assert len(sim.contacts()["i"]) == 0 and sim.velocity[0, 0] < 0  # met and parted
+    assert np.all(sim.angular_velocity == 0.0)
+    with pytest.raises(ValueError, match="tangential spring"):
+        oblique(slippery.replace(friction=0.5))
+
+
 def test_the_hertz_limit_is_taken_at_the_largest_accepted_overlap():
     elastic = GLASS.replace(hertz_viscosity=0.0)
     sim = pair(elastic, dt=1e-8, law="hertz", max_overlap_fraction=0.3)

@@ -21,8 +21,9 @@
 //! - normal contact, Hertz law: the tangent stiffness ∂f/∂δ = (3/2) k_H δ^{1/2} and the dashpot
 //!   γ_H δ^{1/2} (eq. 3.12) taken at the largest overlap a run accepts, δ* = f_max · min(r_a, r_b)
 //!   with f_max = `max_overlap_fraction`: no accepted state is stiffer;
-//! - tangential spring: k_t (or Mindlin's kt·sqrt(R_eff δ*)) acting on the tangential relative
-//!   motion, whose effective mass for two solid spheres rolling with lever arm r is m_ij/3.5
+//! - tangential spring of a pair with μ_s > 0 (with μ_s = 0 it slides at once and exerts no
+//!   force): k_t (or Mindlin's kt·sqrt(R_eff δ*)) acting on the tangential relative motion,
+//!   whose effective mass for two solid spheres rolling with lever arm r is m_ij/3.5
 //!   (1/m_t = 1/m_ij + r_a²/I_a + r_b²/I_b with I = 2/5 m r²), so ω² = 3.5 k_t/m_ij and
 //!   η = 3.5 γ_t/(2 m_ij);
 //! - bonded spring: ω² = k_b/m_ij, η = γ_b/(2 m_ij) (chapter 2), with a fixed end's mass infinite.
@@ -220,7 +221,10 @@ impl Simulation {
                         t_c,
                         format!("normal contact of materials {a} and {b}"),
                     );
+                    // With μ_s = 0 every tangential increment slides: the spring exerts no
+                    // force and cannot oscillate.
                     let k_t = match model.tangential {
+                        _ if pp.friction_static == 0.0 => 0.0,
                         TangentialModel::Frictionless => 0.0,
                         TangentialModel::Linear => pp.tangential_stiffness,
                         TangentialModel::Mindlin => {
