@@ -165,16 +165,21 @@ def contact_stiffness(sim: Simulation) -> np.ndarray:
     c = sim.contacts()
     if sim.law is None or len(c["i"]) == 0:
         return np.zeros(len(c["i"]))
-    mats = sim.material
-    n_mat = len(sim.materials)
-    table = np.array([[pair_parameters(sim.materials[a], sim.materials[b], sim.law)["stiffness"]
-                       for b in range(n_mat)] for a in range(n_mat)])
-    k = table[mats[c["i"]], mats[c["j"]]]
+    k = _of_pairs(sim, c, lambda p: p["stiffness"])
     if sim.law == "hertz":
         r = sim.radius
         ri, rj = r[c["i"]], r[c["j"]]
         k = 1.5 * k * np.sqrt(4.0 * ri * rj / (ri + rj)) * np.sqrt(c["overlap"])
     return k
+
+
+def _of_pairs(sim: Simulation, c: dict, value) -> np.ndarray:
+    """``value`` of the SI pair parameters (:func:`graindem.materials.pair_parameters`) of each
+    contact in ``c``."""
+    mats, n = sim.material, len(sim.materials)
+    table = np.array([[value(pair_parameters(sim.materials[a], sim.materials[b], sim.law))
+                       for b in range(n)] for a in range(n)])
+    return table[mats[c["i"]], mats[c["j"]]]
 
 
 def tangential_stiffness(sim: Simulation) -> np.ndarray:
@@ -184,11 +189,8 @@ def tangential_stiffness(sim: Simulation) -> np.ndarray:
     c = sim.contacts()
     if sim.law is None or sim.tangential == "none" or len(c["i"]) == 0:
         return np.zeros(len(c["i"]))
-    mats, n_mat = sim.material, len(sim.materials)
-    pairs = [[pair_parameters(sim.materials[a], sim.materials[b], sim.law) for b in range(n_mat)]
-             for a in range(n_mat)]
-    kt = np.array([[p["tangential_stiffness"] if p["friction_static"] > 0 else 0.0 for p in row]
-                   for row in pairs])[mats[c["i"]], mats[c["j"]]]
+    kt = _of_pairs(sim, c, lambda p: p["tangential_stiffness"] if p["friction_static"] > 0
+                   else 0.0)
     if sim.tangential == "mindlin":
         r = sim.radius
         ri, rj = r[c["i"]], r[c["j"]]

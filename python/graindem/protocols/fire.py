@@ -21,15 +21,15 @@ the contact network, half the estimate 2/ω_max of the network's stability limit
 
     ω_max² = max_i Σ_{c∋i} (k_n + 3.5 k_t)(1/m_i + 1/sqrt(m_i m_j))
 
-(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring
-of the contact, :func:`graindem.measure.tangential_stiffness`, 3.5 = 1 + m r²/I for the rotation of a solid sphere), and never below FIRE 2.0's 10 Δt; and
-restarted on a ladder of tolerances 1e-4, 1e-5, … down to ``ftol`` (each restart sets v = 0,
-Δt = Δt₀, α = α_start, which takes FIRE out of the slow oscillation it can settle into near
-jamming). Rubber contacts allow steps 25 times those of glass at the glass time step; with the
-fixed cap of 10 Δt FIRE on pure rubber took 10–100 times more iterations (N = 256), and a
-frictional glass–rubber packing of 256 spheres reached 1e-9 in 1.3e4 iterations with the
-restarts and not in 4e4 without. The cap is an estimate, not a bound: FIRE's own step control
-(Δt halves when the power F·v turns negative) absorbs an overshoot.
+(Gershgorin's bound of the mass-weighted stiffness; k_n = df_n/dδ, k_t the tangential spring of the
+contact, :func:`graindem.measure.tangential_stiffness`, 3.5 = 1 + m r²/I for the rotation of a
+solid sphere), and never below FIRE 2.0's 10 Δt; and restarted on a ladder of tolerances 1e-4,
+1e-5, … down to ``ftol`` (each restart sets v = 0, Δt = Δt₀, α = α_start, which takes FIRE out of
+the slow oscillation it can settle into near jamming). Rubber contacts allow steps 25 times those
+of glass at the glass time step; with the fixed cap of 10 Δt FIRE on pure rubber took 10–100 times
+more iterations (N = 256), and a frictional glass–rubber packing of 256 spheres reached 1e-9 in
+1.3e4 iterations with the restarts and not in 4e4 without. The cap is an estimate, not a bound:
+FIRE's own step control (Δt halves when the power F·v turns negative) absorbs an overshoot.
 
 >>> import numpy as np
 >>> from graindem import LINEAR_GLASS, SI, Simulation
