@@ -75,9 +75,10 @@ def probe(sim: Simulation, strain: np.ndarray, amplitude: float, *, ftol: float,
     """δσ/δ for the compression-positive strain δ·``strain`` by a dynamic probe: the box is
     strained by ±δ, the packing relaxed with FIRE to ``ftol``, and the stress difference taken
     (central, so the quadratic response cancels). ``rate_steps = 0`` jumps the box
-    (``deform_box_to``; tangential springs do not see the jump); otherwise the strain is applied
-    through the velocity gradient over that many time steps, so that sticking springs are loaded
-    by the affine motion. The state is restored afterwards."""
+    (``deform_box_to``, which loads each spring with the tangential part of its contact's
+    affine displacement); otherwise the strain is applied through the velocity gradient over
+    that many time steps, whose affine motion loads the springs step by step. The state is
+    restored afterwards."""
     state = sim._engine.export_state()
     h0 = sim.box
     stresses = []

@@ -151,3 +151,19 @@ def test_spring_keeps_its_length_and_stays_tangent_when_the_pair_rotates(spin, i
             assert abs(tilt - tilt0) <= k * alpha * alpha / 2
     # the pair has turned by 90°: n is now along −ŷ (from sphere 1 to sphere 0)
     assert n == pytest.approx([0, -1, 0], abs=1e-12)
+
+
+def test_without_friction_the_spring_exerts_no_force_and_stores_no_energy():
+    """μ_s = μ_d = 0 with a tangential dashpot: every step slides, the spring is set to
+    ξ = −γ_t v_t/k_t (non-zero) and the force to μ_d f_n = 0; the energy holds no ½ k_t |ξ|²
+    for it, as no work goes into it."""
+    sim = pressed_pair(0.0, 0.0, gamma_t=1.4)
+    sim.run(10)
+    f_t, xi, _ = tangential(sim)
+    assert np.all(f_t == 0.0) and np.linalg.norm(xi) > 0
+    assert sim.energies()["elastic_tangential"] == 0.0
+    sticky = pressed_pair(0.5, 0.5, gamma_t=1.4)
+    sticky.run(10)
+    _, xi, _ = tangential(sticky)
+    assert sticky.energies()["elastic_tangential"] == pytest.approx(0.5 * K_T * xi @ xi,
+                                                                      rel=1e-14)

@@ -64,7 +64,7 @@
 //! Slower growth (ωΔt slightly above 2) is caught by the overlap limit, or here when E becomes
 //! non-finite.
 
-use crate::contact::{hertz, linear, NormalModel, TangentialModel};
+use crate::contact::{hertz, linear, NormalModel};
 use crate::error::{Error, Result};
 use crate::integrate::Integrator;
 use crate::particles::Particles;
@@ -221,16 +221,8 @@ impl Simulation {
                         t_c,
                         format!("normal contact of materials {a} and {b}"),
                     );
-                    // With μ_s = 0 every tangential increment slides: the spring exerts no
-                    // force and cannot oscillate.
-                    let k_t = match model.tangential {
-                        _ if pp.friction_static == 0.0 => 0.0,
-                        TangentialModel::Frictionless => 0.0,
-                        TangentialModel::Linear => pp.tangential_stiffness,
-                        TangentialModel::Mindlin => {
-                            pp.tangential_stiffness * (0.25 * d_eff * delta).sqrt()
-                        }
-                    };
+                    // With μ_s = 0 the spring exerts no force and cannot oscillate.
+                    let k_t = model.tangential.sticking_stiffness(pp, delta, d_eff);
                     if k_t > 0.0 {
                         let omega = (3.5 * k_t / m_ij).sqrt();
                         let eta = 3.5 * pp.tangential_damping / (2.0 * m_ij) + eta_bg;

@@ -15,7 +15,8 @@ pub struct Energies {
     pub kinetic_rotational: f64,
     /// Normal elastic energy: Σ ½ k δ² (linear) or Σ (2/5) k_H δ^{5/2} (Hertz, eq. 3.10).
     pub elastic_normal: f64,
-    /// Tangential springs: Σ ½ k_t |ξ|² with the current k_t.
+    /// Tangential springs: Σ ½ k_t |ξ|² with the current k_t, over the pairs with μ_s > 0
+    /// (`TangentialModel::sticking_stiffness`: the springs of the others exert no force).
     pub elastic_tangential: f64,
     /// Bonded springs: Σ ½ k (|l| − l₀)².
     pub bonded: f64,
@@ -93,13 +94,7 @@ pub fn energies(sim: &Simulation) -> Energies {
                 NormalModel::Linear => LinearSpringDashpot::energy(pp, c.overlap, d_eff),
                 NormalModel::Hertz => HertzKuwabaraKono::energy(pp, c.overlap, d_eff),
             };
-            let kt = match model.tangential {
-                crate::contact::TangentialModel::Frictionless => 0.0,
-                crate::contact::TangentialModel::Linear => pp.tangential_stiffness,
-                crate::contact::TangentialModel::Mindlin => {
-                    pp.tangential_stiffness * (0.25 * d_eff * c.overlap).sqrt()
-                }
-            };
+            let kt = model.tangential.sticking_stiffness(pp, c.overlap, d_eff);
             e.elastic_tangential += 0.5 * kt * c.spring.norm_squared();
         }
     }

@@ -55,6 +55,21 @@ pub enum TangentialModel {
     Mindlin,
 }
 
+impl TangentialModel {
+    /// k_t of a contact that can stick [force/length], by the law's [`TangentialLaw::stiffness`]
+    /// at overlap δ: 0 without a tangential law, and for a pair with μ_s = 0, whose Coulomb
+    /// bound μ_s f_n is zero, so that every tangential increment slides and its spring exerts no
+    /// force. The measurements, the stability limit and the linear response take it from here.
+    pub fn sticking_stiffness(self, p: &PairParams, overlap: f64, d_eff: f64) -> f64 {
+        match self {
+            _ if p.friction_static == 0.0 => 0.0,
+            TangentialModel::Frictionless => 0.0,
+            TangentialModel::Linear => LinearTangential::stiffness(p, overlap, d_eff),
+            TangentialModel::Mindlin => MindlinTangential::stiffness(p, overlap, d_eff),
+        }
+    }
+}
+
 /// What happens when the dashpot would pull the spheres together at the end of a contact.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Attraction {

@@ -138,13 +138,10 @@ impl Network {
                 };
                 // A pair with μ_s = 0 slides at any tangential increment (module doc).
                 let sticks = rotation && pp.friction_static > 0.0;
-                let (kt, log_slope) = match (sticks, model.tangential) {
-                    (false, _) | (true, TangentialModel::Frictionless) => (0.0, 0.0),
-                    (true, TangentialModel::Linear) => (pp.tangential_stiffness, 0.0),
-                    (true, TangentialModel::Mindlin) => (
-                        pp.tangential_stiffness * (0.25 * g.d_eff * g.overlap).sqrt(),
-                        0.5 / g.overlap,
-                    ),
+                let kt = model.tangential.sticking_stiffness(pp, g.overlap, g.d_eff);
+                let log_slope = match model.tangential {
+                    TangentialModel::Mindlin if sticks => 0.5 / g.overlap,
+                    _ => 0.0,
                 };
                 let tangential_force = if sticks {
                     -rotate_into_plane(&spring, &g.normal) * kt
