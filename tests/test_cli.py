@@ -69,6 +69,15 @@ def test_bad_study_exits_2_naming_the_key(study_file, tmp_path, capsys):
     assert "--sample: = 'nowhere' must read MODULE:FUNCTION" in capsys.readouterr().err
 
 
+def test_an_output_path_that_cannot_be_written_exits_1_naming_it(study_file, tmp_path, capsys):
+    taken = tmp_path / "a_file"
+    taken.write_text("")
+    assert main(["study", str(study_file), "--out", str(taken / "sub"), "--workers", "0",
+                 "--sample", STAND_IN, "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("graindem study: error: ") and str(taken) in err[-1]
+
+
 def test_failed_samples_exit_1(study_file, tmp_path, capsys):
     code = main(["study", str(study_file), "--out", str(tmp_path / "o"), "--workers", "0",
                  "--sample", "test_sweep:failing_at_friction_half", "--no-progress"])

@@ -320,6 +320,95 @@ def test_sweep_killed_at_random_moments_keeps_every_file_sound(tmp_path, monkeyp
     assert resumed.table.equals(reference.table)
 
 
+_SMALL_TOML = """
+name = "collisions"
+[materials]
+glass = "linear_glass"
+[sweep]
+friction = [0.0, 0.25, 0.5, 0.75, 1.0]
+volume_fraction = [0.6, 0.7]
+seeds = [1, 2]
+"""
+
+
+def _group_gone(pgid: int, within: float) -> bool:
+    """Whether every process of group ``pgid`` has ended within ``within`` seconds."""
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _start_and_wait_for_results(cmd: list[str], env: dict, sweep: Sweep, count: int
+                                ) -> subprocess.Popen:
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while len(stored(sweep)) < count:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, "no sample finished in time"
+        time.sleep(0.02)
+    return proc
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_interrupted_study_stores_what_arrived_and_stops_its_workers(tmp_path, how):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or SIGTERM to the
+    ``graindem study`` process alone (a batch system's time limit), while two workers compute
+    samples of 1.5 s: the command ends within a second with status 130 and a one-line message,
+    the stored samples are in ``table.parquet``, no worker is left running, and no sample
+    that finished is lost (a rerun reuses them)."""
+    (tmp_path / "small.toml").write_text(_SMALL_TOML)
+    out = tmp_path / "out"
+    sweep = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
+    env = dict(os.environ, **{DELAY: "1.5"})
+    env.pop(CALL_LOG, None)
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), *sys.path])
+    cmd = [sys.executable, "-m", "graindem.cli", "study", str(tmp_path / "small.toml"),
+           "--out", str(out), "--sample", f"{collision.__module__}:collision", "--workers",
+           "2", "--no-progress"]
+    proc = _start_and_wait_for_results(cmd, env, sweep, 2)
+    sent = time.monotonic()
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        os.kill(proc.pid, signal.SIGTERM)
+    rc = proc.wait(timeout=30)
+    took = time.monotonic() - sent
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert rc == 130, err
+    assert took < 1.0, took
+    assert "interrupted:" in err and "Traceback" not in err, err
+    assert _group_gone(proc.pid, 5.0), "a worker outlived the interrupted study"
+    kept = stored(sweep)
+    assert 2 <= len(kept) < 10
+    assert pl.read_parquet(out / "table.parquet").height == 2 * len(kept)
+    resumed = sweep.run(workers=0, progress=False)
+    assert resumed.reused == len(kept) and resumed.computed == 10 - len(kept)
+
+
+def test_workers_end_when_the_study_is_killed(tmp_path):
+    """SIGKILL to the sweep's process alone, which can do nothing about it: its workers notice
+    that their parent is gone and end within their poll interval, instead of computing
+    samples whose results have nowhere to go."""
+    out = tmp_path / "killed"
+    sweep = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
+    env = dict(os.environ, **{DELAY: "1.5"})
+    env.pop(CALL_LOG, None)
+    script = _KILLED_RUN.format(paths=[str(Path(__file__).parent), *sys.path],
+                                module=collision.__module__, out=str(out))
+    proc = _start_and_wait_for_results([sys.executable, "-c", script], env, sweep, 1)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    assert _group_gone(proc.pid, 5.0), "a worker outlived the killed study"
+
+
 # ---- the package's own sample function: prepare (§5.3.1) and probe (§5.3.2) ----------------
 
 TINY = """

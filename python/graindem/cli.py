@@ -36,7 +36,7 @@ import polars as pl
 
 from graindem.studies.config import PRESETS, Study
 from graindem.studies.samples import Sample, samples
-from graindem.studies.sweep import Sweep, SweepError, function_name
+from graindem.studies.sweep import Sweep, SweepError, SweepInterrupted, function_name
 
 
 def _sample_function(spec: str | None) -> Callable | None:
@@ -69,6 +69,9 @@ def _study(args: argparse.Namespace) -> int:
     except SweepError as e:
         print(e, file=sys.stderr)
         return 1
+    except SweepInterrupted as e:
+        print(f"\n{e} ({e.result.table_path})", file=sys.stderr)
+        return 130
     print(f"computed {result.computed}, reused {result.reused}; {result.table.height} rows → "
           f"{result.table_path}, {result.csv_path}")
     return 0
@@ -319,6 +322,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as e:
         print(f"graindem {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a path that cannot be written or read
+        print(f"graindem {args.command}: error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -22,6 +22,12 @@ cluster's workers need no shared file system.
 Samples that differ only in their labels — a rubber's stiffness at rubber fraction 0 — have the
 same key and are computed once; each still gets its rows in the table. One sweep at a time may
 use an output folder (an exclusive lock on ``.lock`` guards it).
+
+An interrupted run (Ctrl-C, or SIGTERM from a batch system's time limit) stores every result
+that has arrived, stops its worker processes at once (the samples they were computing are
+lost; no finished one is), writes the table of what is stored and raises
+:class:`SweepInterrupted`. Workers ignore Ctrl-C, which the terminal sends to the whole process
+group, and end themselves when the process that started them dies.
 """
 
 from __future__ import annotations
@@ -32,8 +38,11 @@ import json
 import multiprocessing
 import os
 import pickle
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,6 +77,17 @@ class SweepError(RuntimeError):
         lines = [f"{k}: {msg}" for k, msg in sorted(result.failed.items())]
         super().__init__(f"{len(result.failed)} sample(s) failed (the others are stored; "
                          "rerun to retry them):\n  " + "\n  ".join(lines))
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """The run was interrupted; ``result`` holds what is stored (and tabulated): rerunning the
+    same sweep computes only the rest."""
+
+    def __init__(self, result: SweepResult, total: int) -> None:
+        self.result = result
+        stored = result.computed + result.reused
+        super().__init__(f"interrupted: {stored} of {total} samples stored "
+                         f"({result.computed} in this run); run it again to compute the rest")
 
 
 @dataclass
@@ -186,17 +206,25 @@ class Sweep:
                        unit="sample", disable=not progress, dynamic_ncols=True)
             outcomes = (self._dask(todo, scheduler) if scheduler is not None
                         else self._local(todo, workers))
-            with bar, contextlib.closing(outcomes):
-                for sample, (frame, error) in outcomes:
-                    if error is None:
-                        self._store(sample, frame)
-                    else:
-                        where = ", ".join(f"{k}={v}" for k, v in sample.parameters().items()
-                                          if v is not None)
-                        failed[sample.key] = f"({where}) {error}"
-                    bar.update(1)
-            result = SweepResult(table=self.table(), computed=len(todo) - len(failed),
-                                 reused=reused, failed=failed)
+            computed = 0
+            try:
+                with bar, _terminate_as_interrupt(), contextlib.closing(outcomes):
+                    for sample, (frame, error) in outcomes:
+                        if error is None:
+                            self._store(sample, frame)
+                            computed += 1
+                        else:
+                            where = ", ".join(f"{k}={v}" for k, v in
+                                              sample.parameters().items() if v is not None)
+                            failed[sample.key] = f"({where}) {error}"
+                        bar.update(1)
+            except KeyboardInterrupt:
+                result = SweepResult(table=self.table(), computed=computed, reused=reused,
+                                     failed=failed)
+                self._write_table(result)
+                raise SweepInterrupted(result, len(keys)) from None
+            result = SweepResult(table=self.table(), computed=computed, reused=reused,
+                                 failed=failed)
             self._write_table(result)
         if failed:
             raise SweepError(result)
@@ -227,12 +255,19 @@ class Sweep:
         threads = max(1, (os.cpu_count() or 1) // n)
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker,
-                                   initargs=(threads,))
+                                   initargs=(threads, os.getpid()))
+        futures: dict[Future, Sample] = {}
         try:
-            futures: dict[Future, Sample] = {pool.submit(compute, fn, s): s for s in todo}
-            for fut in as_completed(futures):
-                yield futures[fut], _outcome(fut.result)
+            futures = {pool.submit(compute, fn, s): s for s in todo}
+            pending = set(futures)
+            while pending:
+                # Woken every _WAKE s: a signal is handled only once this thread runs again.
+                done, pending = wait(pending, timeout=_WAKE, return_when=FIRST_COMPLETED)
+                for fut in (f for f in futures if f in done):
+                    yield futures[fut], _outcome(fut.result)
         finally:
+            if not all(f.done() for f in futures):
+                _stop_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
 
     def _dask(self, todo: list[Sample], scheduler: str):
@@ -268,9 +303,58 @@ def _outcome(get: Callable[[], tuple]) -> tuple[pl.DataFrame | None, str | None]
         return None, _message(e)
 
 
-def _init_worker(threads: int) -> None:
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Within the block SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so that a job ended
+    by its time limit stores what has arrived (main thread only: signals go there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Ends the worker processes of ``pool`` now, with the samples they are computing
+    (``ProcessPoolExecutor.shutdown`` would let them finish, and their results would have
+    nowhere to go)."""
+    stop = getattr(pool, "terminate_workers", None)  # Python 3.14
+    if stop is not None:
+        stop()
+        return
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
+
+
+_WAKE = 0.1
+"""Seconds the sweep waits for results at a time (so that Ctrl-C and SIGTERM are handled at
+once: a thread blocked in a wait without timeout may not see the signal until a result comes)."""
+
+_PARENT_POLL = 1.0
+"""Seconds between a worker's checks that the process that started it is alive."""
+
+
+def _init_worker(threads: int, parent: int) -> None:
     # Share the cores between the worker processes (the engine's rayon pool reads this).
     os.environ.setdefault("RAYON_NUM_THREADS", str(threads))
+    # Ctrl-C reaches the whole process group; the parent alone decides what stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
+
+
+def _exit_with(parent: int) -> None:
+    """Ends this worker once ``parent`` has died (killed outright, it cannot stop us): a
+    worker's result has nowhere to go then, and it would hold a core."""
+    while os.getppid() == parent:
+        time.sleep(_PARENT_POLL)
+    os._exit(1)
 
 
 def compute(fn: SampleFunction, sample: Sample) -> tuple[pl.DataFrame | None, str | None]:
