@@ -175,12 +175,11 @@ def test_a_huge_initial_overlap_stops_at_the_first_step():
         sim.run(10)
     assert info.value.step == 0 and sim.step == 0
     assert info.value.particles == [0, 1]
-    assert info.value.suggested_dt == pytest.approx(sim.stability_limit()["suggested_dt"],
-                                                    rel=ROUND_OFF)
-    # dt is already below t_c/50, so the report does not blame the time step.
-    assert sim.dt <= info.value.suggested_dt
+    # dt is already below t_c/50, so the report does not blame the time step nor suggest one.
+    assert sim.dt <= sim.stability_limit()["suggested_dt"]
     assert "not the time step" in str(info.value)
     assert "raise max_overlap_fraction" in str(info.value)
+    assert info.value.suggested_dt is None and "suggested dt" not in str(info.value)
 
 
 def test_an_overlap_report_blames_the_time_step_only_above_the_suggested_one():
@@ -191,6 +190,7 @@ def test_an_overlap_report_blames_the_time_step_only_above_the_suggested_one():
     assert info.value.step == 0
     assert "not the time step" not in str(info.value)
     assert f"suggested dt <= {suggested:.4e} s" in str(info.value)
+    assert info.value.suggested_dt == pytest.approx(suggested, rel=ROUND_OFF)
 
 
 def test_legitimate_runs_do_not_trip_the_guard():

@@ -88,23 +88,24 @@ const REPORTED: usize = 8;
 /// compressed past what its spheres can take (a frictional packing of radius ratio 3
 /// compressed to ν = 0.82 overlaps its smallest spheres by more than half their radius,
 /// `docs/results.md`), a collision faster than the Hertz limit was set for, or the initial
-/// positions.
+/// positions; it then suggests no other step. Returns the reason and the step to suggest.
 pub(crate) fn overlap_reason(
     worst: f64,
     max_overlap_fraction: f64,
     dt: f64,
     suggested_dt: Option<f64>,
-) -> String {
+) -> (String, Option<f64>) {
     let reached =
         format!("an overlap reached {worst:.3} of a radius (limit {max_overlap_fraction})");
     if suggested_dt.is_some_and(|s| dt <= s) {
-        format!(
+        let reason = format!(
             "{reached} at dt <= t_c/50: the scene pressed the spheres together (box \
              deformation, impact or initial positions), not the time step; raise \
              max_overlap_fraction if that is meant"
-        )
+        );
+        (reason, None)
     } else {
-        reached
+        (reached, suggested_dt)
     }
 }
 

@@ -858,7 +858,7 @@ impl Simulation {
         involved.sort_unstable();
         involved.dedup();
         let suggested_dt = self.stability_limit().map(|l| l.suggested_dt());
-        let reason = if finite_sums {
+        let (reason, suggested_dt) = if finite_sums {
             overlap_reason(
                 worst,
                 self.params.max_overlap_fraction,
@@ -866,7 +866,7 @@ impl Simulation {
                 suggested_dt,
             )
         } else {
-            "a force became non-finite".to_string()
+            ("a force became non-finite".to_string(), suggested_dt)
         };
         Error::Unstable {
             step: self.step,
