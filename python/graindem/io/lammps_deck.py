@@ -48,6 +48,11 @@ or whose tilt exceeds LAMMPS's limit, unlike contact parameters for different ma
 springs with the linear law or constant ones with Hertz, μ_s ≠ μ_d, bonds, fixed particles,
 gravity, and integrators other than velocity Verlet. Background damping becomes
 ``fix viscous γ_b`` (f = −γ_b v, as graindem's on a box at rest).
+
+The tangential springs ξ are not in the data file (LAMMPS keeps its shear history in restart
+files, not data files): LAMMPS starts every contact with ξ = 0. A scene whose springs are loaded
+is written with a ``UserWarning`` naming how many are; its pressure still agrees (f_t ⊥ l), its
+deviatoric stress and later motion do not. ``Simulation.clear_springs()`` gives LAMMPS's start.
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ import os
 import re
 import shutil
 import subprocess
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -325,6 +331,14 @@ def input_deck(sim, style: PairStyle, *, data_name: str, steps: int = 0,
     return "\n".join(lines) + "\n"
 
 
+def _warn_of_loaded_springs(sim) -> None:
+    loaded = int(np.count_nonzero(np.any(sim.contacts()["spring"] != 0, axis=1)))
+    if loaded:
+        warnings.warn(f"springs: {loaded} contacts carry a tangential spring, which the LAMMPS "
+                      "data file cannot hold; LAMMPS starts them at zero (call "
+                      "clear_springs() to export that start exactly)", UserWarning, stacklevel=3)
+
+
 def write_deck(sim, directory, *, name: str = "scene", steps: int = 0,
                thermo_every: int | None = None, reference_mass: float | None = None,
                reference_overlap: float | None = None) -> Deck:
@@ -332,6 +346,7 @@ def write_deck(sim, directory, *, name: str = "scene", steps: int = 0,
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
         raise ValueError(f"name: = {name!r} must be letters, digits, '_', '.' or '-'")
     style = pair_style(sim, reference_mass=reference_mass, reference_overlap=reference_overlap)
+    _warn_of_loaded_springs(sim)
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     data = d / f"data.{name}"
