@@ -201,6 +201,16 @@ def test_one_sweep_at_a_time_per_folder(tmp_path):
             Sweep(small_study(), out, collision).run(workers=0, progress=False)
 
 
+def test_a_damaged_result_is_named_with_what_to_do(tmp_path):
+    sweep = Sweep(small_study(), tmp_path / "out", collision)
+    sweep.run(workers=0, progress=False)
+    damaged = sweep.result_path(sweep.samples[0])
+    damaged.write_bytes(damaged.read_bytes()[:40])
+    with pytest.raises(ValueError, match="cannot be read") as info:
+        sweep.table()
+    assert str(damaged) in str(info.value) and "delete it" in str(info.value)
+
+
 def test_bad_run_options_name_the_option(tmp_path):
     sweep = Sweep(small_study(), tmp_path / "out", collision)
     with pytest.raises(ValueError, match="workers: = -1 must be an integer >= 0"):

@@ -155,11 +155,19 @@ class Sweep:
 
     def table(self) -> pl.DataFrame:
         """The finished samples' rows with their parameters in front, in parameter order."""
-        frames = [with_parameters(pl.read_parquet(self.result_path(s)), s)
-                  for s in self.finished()]
+        frames = [with_parameters(self._read(s), s) for s in self.finished()]
         if not frames:
             return pl.DataFrame(schema=_PARAMETER_SCHEMA)
         return pl.concat(frames, how="diagonal_relaxed")
+
+    def _read(self, sample: Sample) -> pl.DataFrame:
+        path = self.result_path(sample)
+        try:
+            return pl.read_parquet(path)
+        except (OSError, pl.exceptions.PolarsError) as e:
+            # Written atomically, a result is whole or absent; this one was damaged since.
+            raise ValueError(f"{path}: cannot be read ({type(e).__name__}: {e}); delete it "
+                             "to compute that sample again") from None
 
     def _store(self, sample: Sample, frame: pl.DataFrame) -> None:
         write_atomic(self.result_path(sample), frame.write_parquet)
