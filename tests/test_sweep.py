@@ -369,13 +369,14 @@ def _start_and_wait_for_results(cmd: list[str], env: dict, sweep: Sweep, count: 
 def test_interrupted_study_stores_what_arrived_and_stops_its_workers(tmp_path, how):
     """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or SIGTERM to the
     ``graindem study`` process alone (a batch system's time limit), while two workers compute
-    samples of 1.5 s: the command ends within a second with status 130 and a one-line message,
+    samples of 3 s: the command ends within 1.5 s (0.2 s measured) with status 130 and a
+    one-line message,
     the stored samples are in ``table.parquet``, no worker is left running, and no sample
     that finished is lost (a rerun reuses them)."""
     (tmp_path / "small.toml").write_text(_SMALL_TOML)
     out = tmp_path / "out"
     sweep = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
-    env = dict(os.environ, **{DELAY: "1.5"})
+    env = dict(os.environ, **{DELAY: "3"})
     env.pop(CALL_LOG, None)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), *sys.path])
     cmd = [sys.executable, "-m", "graindem.cli", "study", str(tmp_path / "small.toml"),
@@ -392,7 +393,7 @@ def test_interrupted_study_stores_what_arrived_and_stops_its_workers(tmp_path, h
     err = proc.stderr.read().decode()
     proc.stderr.close()
     assert rc == 130, err
-    assert took < 1.0, took
+    assert took < 1.5, took
     assert "interrupted:" in err and "Traceback" not in err, err
     assert _group_gone(proc.pid, 5.0), "a worker outlived the interrupted study"
     kept = stored(sweep)

@@ -10,7 +10,7 @@
 
 from graindem.studies.config import PRESETS, ConfigError, Study, quick
 from graindem.studies.samples import Sample, samples
-from graindem.studies.sweep import Sweep, SweepError, SweepResult
+from graindem.studies.sweep import Sweep, SweepError, SweepInterrupted, SweepResult
 
 __all__ = [
     "PRESETS",
@@ -19,6 +19,7 @@ __all__ = [
     "Study",
     "Sweep",
     "SweepError",
+    "SweepInterrupted",
     "SweepResult",
     "quick",
     "samples",

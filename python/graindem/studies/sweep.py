@@ -172,10 +172,13 @@ class Sweep:
     def _store(self, sample: Sample, frame: pl.DataFrame) -> None:
         write_atomic(self.result_path(sample), frame.write_parquet)
 
-    def _write_table(self, result: SweepResult) -> None:
-        table = result.table
-        result.table_path = write_atomic(self.out / "table.parquet", table.write_parquet)
-        result.csv_path = write_atomic(self.out / "table.csv", table.write_csv)
+    def _tabulate(self, computed: int, reused: int, failed: dict[str, str]) -> SweepResult:
+        """The table of the stored samples, written to ``table.parquet`` and ``table.csv``."""
+        result = SweepResult(table=self.table(), computed=computed, reused=reused,
+                             failed=failed)
+        result.table_path = write_atomic(self.out / "table.parquet", result.table.write_parquet)
+        result.csv_path = write_atomic(self.out / "table.csv", result.table.write_csv)
+        return result
 
     # -- running
 
@@ -227,13 +230,9 @@ class Sweep:
                             failed[sample.key] = f"({where}) {error}"
                         bar.update(1)
             except KeyboardInterrupt:
-                result = SweepResult(table=self.table(), computed=computed, reused=reused,
-                                     failed=failed)
-                self._write_table(result)
-                raise SweepInterrupted(result, len(keys)) from None
-            result = SweepResult(table=self.table(), computed=computed, reused=reused,
-                                 failed=failed)
-            self._write_table(result)
+                raise SweepInterrupted(self._tabulate(computed, reused, failed),
+                                       len(keys)) from None
+            result = self._tabulate(computed, reused, failed)
         if failed:
             raise SweepError(result)
         return result
