@@ -722,6 +722,14 @@ def test_too_many_threads_are_refused_before_any_is_spawned():
         _graindem.Engine(**kw)
 
 
+def test_a_box_too_small_is_reported_without_units():
+    """The engine's length unit is not the caller's: the report gives the width as a fraction
+    of twice the range 2·(2 r_max + skin) = 2·(2 mm + 0.1 mm), 3/4.2 here."""
+    with pytest.raises(ValueError, match=r"box: is too small: .* it is 0\.7143 of it"):
+        Simulation(radius=[1e-3] * 2, position=[[0, 0, 0], [1.5e-3, 0, 0]],
+                   materials=[LINEAR_GLASS], dt=1e-8, box=[3e-3] * 3)
+
+
 def test_a_refused_box_leaves_the_scene_as_it_was():
     """deform_box_to used to map the positions and replace the box before the neighbour list
     found the box too thin, leaving a box no later call could use."""

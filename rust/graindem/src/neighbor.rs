@@ -274,12 +274,18 @@ pub fn check_box_width(b: &PeriodicBox, range: f64) -> Result<()> {
     if wmin > 2.0 * range {
         return Ok(());
     }
+    let share = wmin / (2.0 * range);
+    let share = if share >= 1e-3 {
+        format!("{share:.4}")
+    } else {
+        format!("{share:.3e}")
+    };
     Err(invalid(
         "box",
         format!(
-            "is too small: its narrowest width {wmin:.6e} must exceed twice the interaction \
-             range 2·(2 r_max + skin) = {:.6e}",
-            2.0 * range
+            "is too small: its narrowest width must exceed twice the interaction range \
+             2·(2 r_max + skin), and it is {share} of it (widen the box, or make the spheres or \
+             the skin smaller)"
         ),
     ))
 }
