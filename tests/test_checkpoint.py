@@ -184,6 +184,11 @@ def reason(path):
     return info.value
 
 
+def test_a_missing_file_is_not_a_damaged_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere.npz"):
+        load_checkpoint(tmp_path / "nowhere.npz")
+
+
 def test_a_truncated_file_is_reported_truncated(good_file, tmp_path):
     data = good_file.read_bytes()
     for cut in (0, 3, 100, len(data) // 2, len(data) - 30, len(data) - 1):

@@ -316,12 +316,10 @@ def _has_end_record(path: Path) -> bool:
 
 
 def _open_members(path: Path) -> tuple[bytes, dict[str, np.ndarray]]:
-    """The header bytes and every other member of the archive, or a CheckpointError."""
-    try:
-        with open(path, "rb") as f:
-            magic = f.read(len(_ZIP_MAGIC))
-    except OSError as e:
-        raise CheckpointError(path, "foreign", f"cannot be read ({e.strerror})") from None
+    """The header bytes and every other member of the archive, or a CheckpointError (a file
+    that cannot be opened raises its OSError, FileNotFoundError for one that is not there)."""
+    with open(path, "rb") as f:
+        magic = f.read(len(_ZIP_MAGIC))
     if len(magic) < len(_ZIP_MAGIC):
         raise CheckpointError(path, "truncated", f"has only {len(magic)} bytes")
     if magic != _ZIP_MAGIC:
@@ -392,5 +390,5 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
 def load_checkpoint(path: str | os.PathLike, *, threads: int | None = None) -> Simulation:
     """Rebuilds the :class:`~graindem.Simulation` saved at ``path``; running it continues the
     saved run bit for bit. Raises :class:`CheckpointError` for a foreign, truncated or corrupt
-    file."""
+    file, and the ``OSError`` of a file that cannot be opened (``FileNotFoundError``)."""
     return read_checkpoint(path).simulation(threads=threads)
