@@ -435,8 +435,8 @@ mod tests {
     }
 
     /// Glass-like spheres (μ = 10) mixed with frictionless ones: the pairs with μ_s = 0 (all
-    /// but those of two glass-like spheres) slide at any tangential increment, so the engine's forces give them no
-    /// tangential stiffness, and neither may the linearisation.
+    /// but those of two glass-like spheres) slide at any tangential increment, so the engine's
+    /// forces give them no tangential stiffness, and neither may the linearisation.
     #[test]
     fn linearisation_matches_the_engine_with_frictionless_pairs() {
         for tangential in [TangentialModel::Linear, TangentialModel::Mindlin] {
