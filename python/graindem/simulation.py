@@ -572,10 +572,7 @@ class Simulation:
         slides at any tangential increment, so without such a pair the scene responds as a
         frictionless one (its linear response has no rotations, its rattlers need 4 contacts).
         """
-        if self.tangential == "none" or self._pair_si is None:
-            return False
-        present = np.unique(self.material)
-        return bool((self._pair_si["friction_static"][np.ix_(present, present)] > 0).any())
+        return self._engine.frictional
 
     @property
     def box(self) -> np.ndarray | None:

@@ -420,6 +420,11 @@ impl Engine {
     fn integrator(&self) -> &'static str {
         self.sim.params().integrator.name()
     }
+    /// Whether contacts can carry a tangential force (`graindem::response::network::frictional`).
+    #[getter]
+    fn frictional(&self) -> bool {
+        graindem::response::network::frictional(&self.sim)
+    }
     #[getter]
     fn neighbor_builds(&self) -> u64 {
         self.sim.neighbor_builds()
