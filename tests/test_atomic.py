@@ -228,6 +228,30 @@ def test_atomic_write_replaces_and_a_failure_keeps_the_old_file(tmp_path):
     assert target.read_text() == "by path"
 
 
+@pytest.mark.parametrize("writer", ["text", "by path"])
+def test_an_error_names_the_target_not_its_temporary(tmp_path, monkeypatch, writer):
+    """The caller asked for ``target``; the temporary next to it is gone when the message is
+    read. A folder in the target's place fails the rename; so does a relative path."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "table.csv").mkdir()
+    for target in (tmp_path / "table.csv", Path("table.csv")):
+        with pytest.raises(IsADirectoryError) as e:
+            if writer == "text":
+                write_text_atomic(target, "x")
+            else:
+                write_atomic(target, lambda tmp: tmp.write_text("x"))
+        assert e.value.filename == str(target) and e.value.filename2 is None
+        assert ".tmp" not in str(e.value)
+        assert stale_temporaries(target) == []
+
+
+def test_an_error_about_another_file_passes_through(tmp_path):
+    other = tmp_path / "missing" / "input.csv"
+    with pytest.raises(FileNotFoundError) as e:
+        write_atomic(tmp_path / "out.csv", lambda tmp: tmp.write_text(other.read_text()))
+    assert e.value.filename == str(other)
+
+
 def test_new_files_get_the_usual_permissions(tmp_path):
     mask = os.umask(0o027)
     try:

@@ -54,6 +54,21 @@ def _fsync_folder(folder: Path) -> None:
         os.close(fd)
 
 
+@contextmanager
+def _named_as(path: Path) -> Iterator[None]:
+    """An ``OSError`` about the temporary of ``path`` (creating, writing or renaming it) names
+    ``path`` instead: the temporary is an implementation detail, gone by the time the caller
+    reads the message. Errors about other files pass through unchanged."""
+    try:
+        yield
+    except OSError as e:
+        names = [Path(os.fsdecode(n)) for n in (e.filename, e.filename2) if n is not None]
+        if not any(n.parent == path.parent and n.name.startswith(f".{path.name}.")
+                   for n in names):
+            raise
+        raise type(e)(e.errno, e.strerror, str(path)) from None
+
+
 def _commit(tmp: Path, path: Path) -> None:
     """Steps 3 and 4: rename the synced temporary onto ``path``, sync the folder."""
     os.replace(tmp, path)
@@ -70,17 +85,18 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb", *,
         raise ValueError(f"mode: = {mode!r} is not 'wb' or 'w'")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary_for(path)
-    try:
-        kwargs = {} if mode == "wb" else {"encoding": encoding or "utf-8"}
-        with open(tmp, mode, **kwargs) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        _commit(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with _named_as(path):
+        tmp = _temporary_for(path)
+        try:
+            kwargs = {} if mode == "wb" else {"encoding": encoding or "utf-8"}
+            with open(tmp, mode, **kwargs) as f:
+                yield f
+                f.flush()
+                os.fsync(f.fileno())
+            _commit(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 def write_atomic(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
@@ -88,15 +104,16 @@ def write_atomic(path: str | os.PathLike, write: Callable[[Path], object]) -> Pa
     such as ``DataFrame.write_parquet``), then puts it at ``path`` atomically; returns ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary_for(path)
-    try:
-        write(tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        _commit(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with _named_as(path):
+        tmp = _temporary_for(path)
+        try:
+            write(tmp)
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+            _commit(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
     return path
 
 
