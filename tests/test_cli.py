@@ -134,6 +134,39 @@ def test_prepare_then_probe_reproduces_the_sweep_row(tmp_path, capsys):
     assert "--friction: = 0.3 is not on the study's axis (0.0, 0.5)" in capsys.readouterr().err
 
 
+def test_prepare_then_probe_quick_reproduces_the_quick_sweep_row(tmp_path, capsys):
+    """The quick study caps the probe's relaxations at a tenth of the steps: ``probe --quick``
+    takes those settings, so it gives the quick table's numbers, and the full ones do not."""
+    from test_sweep import TINY
+
+    # TINY's phases, ten times longer, so that the quick version prepares what TINY does
+    study = tmp_path / "tiny.toml"
+    study.write_text(TINY.replace("steps = 300", "steps = 3000")
+                     .replace("steps = 600", "steps = 6000")
+                     .replace("max_steps = 3000", "max_steps = 5000"))
+    out = tmp_path / "out"
+    assert main(["study", str(study), "--quick", "--out", str(out), "--workers", "0",
+                 "--no-progress"]) == 0
+    row = pl.read_parquet(out / "table.parquet").filter(
+        (pl.col("friction") == 0.5) & (pl.col("target_volume_fraction") == 0.71)).row(0, named=True)
+    assert main(["prepare", str(study), "--quick", "--out", str(out), "--friction", "0.5"]) == 0
+    state = out / "prepare" / row["sample"] / "state1.npz"
+    columns = ("relaxation_steps", "bulk_modulus", "shear_modulus")
+    probed = {}
+    for option in (["--quick"], []):
+        table = tmp_path / f"probe{len(option)}.csv"
+        assert main(["probe", str(state), "--study", str(study), *option, "--out",
+                     str(table)]) == 0
+        probed[bool(option)] = pl.read_csv(table).row(0, named=True)
+    for col in columns:
+        assert probed[True][col] == pytest.approx(row[col], rel=1e-12), col
+    assert any(probed[False][col] != pytest.approx(row[col], rel=1e-12) for col in columns)
+    capsys.readouterr()
+    assert main(["probe", str(state), "--quick"]) == 2
+    assert "--quick: takes the [quick] settings of a study; give --study too" in \
+        capsys.readouterr().err
+
+
 def test_plot_draws_a_thesis_figure_from_a_sweep_table(tmp_path):
     from test_sweep import TINY
 

@@ -3,7 +3,7 @@
     graindem study FILE.toml [--quick] [--out DIR] [--workers N] [--scheduler ADDR]
     graindem prepare FILE.toml [--quick] [--out DIR] [--friction MU] [--rubber-fraction X]
                                [--rubber-stiffness NAME] [--seed S]
-    graindem probe CHECKPOINT.npz [--study FILE.toml] [--amplitude A] [--out TABLE]
+    graindem probe CHECKPOINT.npz [--study FILE.toml [--quick]] [--amplitude A] [--out TABLE]
     graindem plot TABLE (--figure 5.4 | --x COL --y COL [--hue COL] [--logx] [--logy] [--fit])
                         [--out PNG]
     graindem info
@@ -136,7 +136,13 @@ def _probe(args: argparse.Namespace) -> int:
     from graindem.studies.config import Probe
     from graindem.studies.elastic import probe_state
 
-    settings = Study.load(args.study).probe if args.study else Probe()
+    if args.study:
+        study = Study.load(args.study)
+        settings = (study.with_quick() if args.quick else study).probe
+    elif args.quick:
+        raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
+    else:
+        settings = Probe()
     if args.amplitude is not None:
         settings = dataclasses.replace(settings, amplitude=args.amplitude)
     sim = load_checkpoint(args.checkpoint)
@@ -289,6 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Probe a checkpoint written by `graindem prepare` (§5.3.2).")
     p.add_argument("checkpoint", metavar="CHECKPOINT.npz")
     p.add_argument("--study", metavar="FILE.toml", help="take the [probe] settings from here")
+    p.add_argument("--quick", action="store_true",
+                   help="the probe settings of the study's small version (with --study), as "
+                        "`study --quick` and `prepare --quick` use")
     p.add_argument("--amplitude", type=float, metavar="A", help="strain increment")
     p.add_argument("--out", metavar="TABLE", help="also write the row (.csv or .parquet)")
     p.set_defaults(func=_probe)
