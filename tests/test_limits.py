@@ -50,6 +50,33 @@ def test_a_request_beyond_the_margin_is_refused_with_both_figures():
     assert "1.24e+04 GiB" in msg and "24 GiB is available" in msg
 
 
+def test_scenes_held_at_once_are_counted_together():
+    available = 24 * GIB
+    each = limits.largest_scene(available, True) // 2
+    limits.check_fits(each, True, available=available, at_once=2)
+    with pytest.raises(ValueError) as e:
+        limits.check_fits(2 * each, True, available=available, field="packing.particles",
+                          at_once=2)
+    assert str(e.value).startswith(f"packing.particles: 2 scenes at once of {2 * each:,} "
+                                   "frictional spheres need")
+    # each scene its share of the memory (the fixed cost counted in each)
+    assert str(e.value).endswith(
+        f"at most about {limits.largest_scene(available // 2, True):,} fit in each")
+
+
+def test_a_random_gas_far_beyond_the_memory_is_refused_before_its_placement():
+    from graindem.packing import random_sample
+
+    t = time.perf_counter()
+    with pytest.raises(ValueError, match=r"^n: 1,000,000,000 frictionless spheres need"):
+        random_sample(10**9, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS])
+    with pytest.raises(ValueError, match=r"^counts: 1,000,000,000 frictional spheres need"):
+        random_sample(mean_radius=1e-3, polydispersity=1,
+                      materials=[LINEAR_GLASS, LINEAR_GLASS.replace(friction=0.5)],
+                      counts=[5 * 10**8, 5 * 10**8])
+    assert time.perf_counter() - t < 1.0
+
+
 def test_available_memory_is_read_from_meminfo():
     if not limits.MEMINFO.exists():
         pytest.skip("no /proc/meminfo")

@@ -65,10 +65,14 @@ def available_memory() -> int | None:
     return None
 
 
-def check_fits(n_particles: int, frictional: bool, available: int | None = None) -> None:
-    """Raises ValueError (naming ``radius``, which sets N) when the estimate for
-    ``n_particles`` spheres exceeds ``available`` bytes (default: MemAvailable) × MARGIN."""
-    need = estimate_memory(n_particles, frictional)
+def check_fits(n_particles: int, frictional: bool, available: int | None = None, *,
+               field: str = "radius", at_once: int = 1) -> None:
+    """Raises ValueError naming ``field`` (the input that sets N: ``radius`` of a Simulation
+    by default) when the estimate for ``at_once`` scenes of ``n_particles`` spheres each (the
+    samples a sweep's worker processes hold together) exceeds ``available`` bytes (default:
+    MemAvailable) × MARGIN."""
+    copies = _count("at_once", at_once)
+    need = copies * estimate_memory(n_particles, frictional)
     if available is None:
         available = available_memory()
         if available is None:
@@ -76,10 +80,13 @@ def check_fits(n_particles: int, frictional: bool, available: int | None = None)
     else:
         available = _count("available", available)
     if need > MARGIN * available:
+        kind = "frictional" if frictional else "frictionless"
+        scenes = f"{copies} scenes at once of " if copies > 1 else ""
         raise ValueError(
-            f"radius: {n_particles:,} {'frictional' if frictional else 'frictionless'} spheres "
-            f"need an estimated {_gib(need)} of memory, but only {_gib(available)} is available "
-            f"(MemAvailable); at most about {largest_scene(available, frictional):,} fit")
+            f"{field}: {scenes}{n_particles:,} {kind} spheres need an estimated {_gib(need)} "
+            f"of memory, but only {_gib(available)} is available (MemAvailable); at most "
+            f"about {largest_scene(available // copies, frictional):,} fit"
+            + (" in each" if copies > 1 else ""))
 
 
 def largest_scene(available: int, frictional: bool) -> int:

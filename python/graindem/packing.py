@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from graindem.limits import check_fits
 from graindem.materials import Material
 from graindem.simulation import Simulation
 
@@ -306,6 +307,8 @@ def random_sample(
     else:
         n = int(c.sum())
         shares = None
+    # before the placement, which takes minutes for a scene far beyond the memory
+    check_fits(n, any(mat.friction > 0 for mat in ms), field="n" if c is None else "counts")
     mean = _per_material("mean_radius", mean_radius, m)
     w = _number("polydispersity", polydispersity, low=1.0, inclusive=True)
     nu0 = _number("volume_fraction", volume_fraction)
