@@ -10,6 +10,7 @@ changes the result. It logs each call to the file named by ``GRAINDEM_TEST_CALL_
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -219,6 +220,18 @@ def test_bad_run_options_name_the_option(tmp_path):
         Sweep(small_study(), tmp_path / "out", lambda s: collision(s)).run(workers=2)
 
 
+def test_a_scheduler_option_that_cannot_work_leaves_no_files(tmp_path, monkeypatch):
+    """Checked before the sweep makes its folder, lock or study.json."""
+    out = tmp_path / "out"
+    sweep = Sweep(small_study(), out, collision)
+    with pytest.raises(ValueError, match="scheduler: = 8786 must be an address string"):
+        sweep.run(scheduler=8786)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if dask were absent
+    with pytest.raises(ValueError, match=r"scheduler: running on Dask needs `pip install"):
+        sweep.run(scheduler="tcp://127.0.0.1:8786")
+    assert not out.exists()
+
+
 _KILLED_RUN = """
 import sys
 sys.path[:0] = {paths!r}
@@ -272,6 +285,55 @@ def test_killed_sweep_resumes_without_recomputing_or_losing_samples(tmp_path, mo
     reference = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), tmp_path / "ref",
                       collision).run(workers=0, progress=False)
     assert resumed.table.equals(reference.table)
+
+
+def test_a_study_its_workers_cannot_hold_is_refused_before_any_work(tmp_path, monkeypatch):
+    """Samples of the built-in function are checked against the memory (the estimate of
+    graindem.limits, for as many samples as run at once) before the folder is made; a sample
+    function of one's own builds what it likes and is not checked."""
+    from graindem import limits
+
+    n = 10**6
+    monkeypatch.setattr(limits, "available_memory", lambda: limits.estimate_memory(n, True))
+    big = Study(name="big", materials={"glass": "linear_glass"}, packing={"particles": n},
+                sweep={"friction": [0.0, 0.5], "volume_fraction": [0.7]})
+    out = tmp_path / "out"
+    t = time.perf_counter()
+    with pytest.raises(ValueError, match=r"^packing.particles: 2 scenes at once of 1,000,000 "
+                                         r"frictional spheres need .* fit in each$"):
+        Sweep(big, out).run(workers=2, progress=False)
+    assert time.perf_counter() - t < 1.0
+    assert not out.exists()
+    own = Sweep(big, out, collision).run(workers=0, progress=False)
+    assert own.computed == 2
+
+
+def test_a_changed_study_killed_midway_leaves_the_table_with_its_own_study(tmp_path):
+    """study.json describes the study of table.parquet: a rerun with more axis values, killed
+    (SIGKILL, no chance to tabulate) after storing new samples, leaves both as they were."""
+    out = tmp_path / "out"
+    first = small_study(friction=[0.0, 0.25])
+    before = Sweep(first, out, collision).run(workers=0, progress=False)
+    env = dict(os.environ, **{DELAY: "0.4"})
+    script = _KILLED_RUN.format(paths=[str(Path(__file__).parent), *sys.path],
+                                module=collision.__module__, out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    bigger = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
+    deadline = time.monotonic() + 120
+    try:
+        while len(stored(bigger)) <= 4:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no sample finished in time"
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        proc.stderr.close()
+    assert Study.from_dict(json.loads((out / "study.json").read_text())) == first
+    assert pl.read_parquet(out / "table.parquet").equals(before.table)
+    bigger.run(workers=0, progress=False)
+    assert Study.from_dict(json.loads((out / "study.json").read_text())) == bigger.study
 
 
 def _every_file_loads_or_is_refused(folder: Path, results: Path) -> int:

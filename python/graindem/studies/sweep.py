@@ -12,7 +12,8 @@ recomputes none of them; a sample whose parameters change gets a new key and is 
 A result file holds what the sample function returned. The table is the finished samples' rows
 with each sample's parameters as columns in front, concatenated in parameter order (friction,
 rubber fraction, rubber stiffness, seed; each sample's rows in the order its function gave
-them), written to ``table.parquet`` and ``table.csv``. Since each sample is a
+them), written to ``table.parquet`` and ``table.csv``, beside the study they come from as
+``study.json`` (``Study.from_dict`` reads it back). Since each sample is a
 pure function of its parameters and the order is fixed, the table does not depend on the number
 of workers, on the order in which samples finish, or on where they ran: local worker processes
 (``concurrent.futures.ProcessPoolExecutor``, spawn context) by default, or a Dask cluster given
@@ -50,6 +51,7 @@ import polars as pl
 from tqdm.auto import tqdm
 
 from graindem.io.atomic import remove_stale_temporaries, write_atomic, write_text_atomic
+from graindem.limits import check_fits
 from graindem.studies.config import Study
 from graindem.studies.samples import Sample, samples
 
@@ -173,11 +175,16 @@ class Sweep:
         write_atomic(self.result_path(sample), frame.write_parquet)
 
     def _tabulate(self, computed: int, reused: int, failed: dict[str, str]) -> SweepResult:
-        """The table of the stored samples, written to ``table.parquet`` and ``table.csv``."""
+        """The table of the stored samples, written to ``table.parquet`` and ``table.csv``,
+        and the study it is the table of, to ``study.json``: written together, so that a run
+        of a changed study killed before its end leaves the previous table with its own
+        study, not with the new one."""
         result = SweepResult(table=self.table(), computed=computed, reused=reused,
                              failed=failed)
         result.table_path = write_atomic(self.out / "table.parquet", result.table.write_parquet)
         result.csv_path = write_atomic(self.out / "table.csv", result.table.write_csv)
+        write_text_atomic(self.out / "study.json",
+                          json.dumps(self.study.to_dict(), indent=2) + "\n")
         return result
 
     # -- running
@@ -202,13 +209,13 @@ class Sweep:
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                     or workers < 0):
             raise ValueError(f"workers: = {workers!r} must be an integer >= 0")
-        if scheduler is not None and not isinstance(scheduler, str):
-            raise ValueError(f"scheduler: = {scheduler!r} must be an address string")
+        if scheduler is not None:
+            _require_dask(scheduler)
+        else:
+            self._check_memory(workers)
         with self._lock():
             remove_stale_temporaries(self.out)
             remove_stale_temporaries(self.results_dir)
-            write_text_atomic(self.out / "study.json",
-                              json.dumps(self.study.to_dict(), indent=2) + "\n")
             todo = self.pending()
             keys = {s.key for s in self.samples}
             reused = len(keys) - len(todo)
@@ -237,6 +244,17 @@ class Sweep:
             raise SweepError(result)
         return result
 
+    def _check_memory(self, workers: int | None) -> None:
+        """Refuses, before any work, samples of the built-in function that the local worker
+        processes could not hold at once (:func:`graindem.limits.check_fits`); a sample
+        function of one's own decides itself what it builds."""
+        todo = self.pending()
+        if not todo or self.sample_function is not default_sample_function():
+            return
+        check_fits(max(s.packing.particles for s in todo),
+                   any(m.friction > 0 for s in todo for m in s.materials),
+                   field="packing.particles", at_once=_worker_count(workers, len(todo)))
+
     @contextlib.contextmanager
     def _lock(self) -> Iterator[None]:
         self.out.mkdir(parents=True, exist_ok=True)
@@ -258,7 +276,7 @@ class Sweep:
         except Exception as e:
             raise ValueError(f"sample_function: cannot be sent to worker processes ({e}); "
                              "use a module-level function") from None
-        n = min(workers or os.cpu_count() or 1, len(todo))
+        n = _worker_count(workers, len(todo))
         threads = max(1, (os.cpu_count() or 1) // n)
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker,
@@ -278,12 +296,9 @@ class Sweep:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def _dask(self, todo: list[Sample], scheduler: str):
-        try:
-            from dask.distributed import Client
-            from dask.distributed import as_completed as dask_completed
-        except ImportError:
-            raise ValueError("scheduler: running on Dask needs `pip install "
-                             "'graindem[dask]'`") from None
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+
         if not todo:
             return
         with Client(scheduler, set_as_default=False) as client:
@@ -295,6 +310,25 @@ class Sweep:
                     yield by_key[fut.key], _outcome(fut.result)
             finally:
                 client.cancel(futures)
+
+
+def _worker_count(workers: int | None, tasks: int) -> int:
+    """How many samples of ``tasks`` run at once: ``workers`` local processes (one per core by
+    default), never more than the samples; one with ``workers`` = 0 (all in this process)."""
+    if workers == 0:
+        return 1
+    return min(workers or os.cpu_count() or 1, tasks)
+
+
+def _require_dask(scheduler: object) -> None:
+    """Checks the ``scheduler`` option before the sweep touches its folder."""
+    if not isinstance(scheduler, str):
+        raise ValueError(f"scheduler: = {scheduler!r} must be an address string")
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        raise ValueError("scheduler: running on Dask needs `pip install "
+                         "'graindem[dask]'`") from None
 
 
 def _message(e: BaseException) -> str:
