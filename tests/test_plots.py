@@ -1,6 +1,8 @@
 """Thesis figures from tables (graindem.plots): every figure is written as a non-empty PNG from a
 small synthetic table, and the power-law exponents printed in the legends are those of the
-synthetic data (within the printed uncertainty) and of graindem.fits on the same rows.
+synthetic data (within the printed uncertainty) and of graindem.fits on the same rows. Rows
+that are not valid measurements (not relaxed, response not converged, unjammed) are drawn as
+grey crosses and change no fit and no line; tables without those columns are drawn as before.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ import re
 import numpy as np
 import polars as pl
 import pytest
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
 
 from graindem import plots
 from graindem.experiments import velocity_fits
@@ -241,3 +245,175 @@ def test_shear_wave_velocity_figure(tmp_path):
     caption = fig.texts[-1].get_text()
     assert "Kim & Santamarina 2008: alpha beta per rubber fraction" in caption
     assert "oedometer" in caption
+
+
+# ---- rows that are not valid measurements ----------------------------------------------------
+
+VALID = {"relaxed": True, "response_converged": True, "contact_count": 600,
+         "coordination_nonrattler": 6.5, "friction": 0.0, "particles": 256}
+"""Columns of a relaxed, converged, jammed frictionless state (C* = 6.5 > 6 − 12/256)."""
+BAD_PRESSURE, BAD_MODULUS = 3e5, 1e13    # inside the fitted span, five decades above the curve
+
+
+def modulus_table(columns=None):
+    """B ∝ P^0.4 with 3 % log-normal scatter at 8 pressures (long names), plus ``columns``."""
+    rng = np.random.default_rng(7)
+    p = np.logspace(4, 7, 8)
+    b = 1e8 * (p / 1e5) ** 0.4 * np.exp(rng.normal(0, 0.03, len(p)))
+    return pl.DataFrame({"pressure": p, "bulk_modulus": b}).with_columns(
+        **{k: pl.lit(v) for k, v in (columns or {}).items()})
+
+
+def with_bad_row(good, **columns):
+    """``good`` with one row at (BAD_PRESSURE, BAD_MODULUS) and ``columns`` set, sorted by P."""
+    bad = good.head(1).with_columns(pressure=pl.lit(BAD_PRESSURE),
+                                    bulk_modulus=pl.lit(BAD_MODULUS),
+                                    **{k: pl.lit(v) for k, v in columns.items()})
+    return pl.concat([good, bad], how="vertical_relaxed").sort("pressure")
+
+
+def polyfit_power_law(x, y):
+    """(a at the geometric mean of x, b) by numpy's least squares on log–log."""
+    x_ref = np.exp(np.mean(np.log(x)))
+    b, log_a = np.polyfit(np.log(x / x_ref), np.log(y), 1)
+    return np.exp(log_a), b
+
+
+def new_axes():
+    return Figure().add_subplot()
+
+
+def excluded_lines(ax):
+    return [ln for ln in ax.get_lines() if ln.get_label() == plots.EXCLUDED_LABEL]
+
+
+def assert_excluded_drawn(ax, x, y):
+    """One grey-cross artist at exactly (x, y), in the legend, and no other line through y."""
+    (cross,) = excluded_lines(ax)
+    assert cross.get_marker() == "x" and cross.get_linestyle() == "None"
+    assert to_rgba(cross.get_color()) == to_rgba("grey")
+    np.testing.assert_array_equal(cross.get_xydata(), np.column_stack([x, y]))
+    assert legend_texts(ax.figure, ax.figure.axes.index(ax))[-1] == plots.EXCLUDED_LABEL
+    for line in ax.get_lines():
+        if line is not cross:
+            assert not np.isin(np.asarray(line.get_ydata(), dtype=float), y).any()
+
+
+@pytest.mark.parametrize("bad", [
+    {"relaxed": False}, {"response_converged": False}, {"contact_count": 0},
+    {"coordination_nonrattler": 5.9},          # frictionless, N = 256: below 6 − 12/256
+], ids=["not_relaxed", "response_not_converged", "no_contacts", "hypostatic"])
+def test_curves_fit_leaves_out_rows_that_are_not_valid_measurements(bad):
+    good = modulus_table(VALID)
+    ax = new_axes()
+    fits = plots.curves(ax, with_bad_row(good, **bad), "pressure", "bulk_modulus", logx=True,
+                        logy=True, fit=True)
+    a, b = polyfit_power_law(good["pressure"].to_numpy(), good["bulk_modulus"].to_numpy())
+    f = fits[None]
+    assert f.n == good.height
+    assert f.b == pytest.approx(b, rel=1e-10, abs=1e-12)
+    assert f.a == pytest.approx(a, rel=1e-10)
+    assert_excluded_drawn(ax, [BAD_PRESSURE], [BAD_MODULUS])
+    markers = next(ln for ln in ax.get_lines() if ln.get_marker() == "o")
+    np.testing.assert_array_equal(markers.get_ydata(), good["bulk_modulus"].to_numpy())
+
+
+def test_curves_without_the_columns_draws_and_fits_every_row_as_before():
+    table = with_bad_row(modulus_table())          # no relaxed/converged/jamming columns
+    ax = new_axes()
+    fits = plots.curves(ax, table, "pressure", "bulk_modulus", logx=True, logy=True, fit=True)
+    a, b = polyfit_power_law(table["pressure"].to_numpy(), table["bulk_modulus"].to_numpy())
+    assert fits[None].b == pytest.approx(b, rel=1e-10)
+    assert fits[None].a == pytest.approx(a, rel=1e-10)
+    assert fits[None].n == table.height
+    assert not excluded_lines(ax)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        fits[None].exponent_label("b")]
+    # all rows flagged valid draw the very same artists
+    flagged = new_axes()
+    plots.curves(flagged, table.with_columns(**{k: pl.lit(v) for k, v in VALID.items()}),
+                 "pressure", "bulk_modulus", logx=True, logy=True, fit=True)
+    assert len(flagged.get_lines()) == len(ax.get_lines()) == 3   # fit, markers, mean
+    for mine, theirs in zip(flagged.get_lines(), ax.get_lines(), strict=True):
+        np.testing.assert_array_equal(mine.get_xydata(), theirs.get_xydata())
+        assert (mine.get_marker(), mine.get_linestyle(), mine.get_color()) == \
+            (theirs.get_marker(), theirs.get_linestyle(), theirs.get_color())
+
+
+@pytest.mark.parametrize(("row", "valid"), [
+    ({"x": 1.0}, True),                                        # no information
+    ({"relaxed": False}, False), ({"relaxed": None}, True), ({"relaxed": 0}, False),
+    ({"response_converged": False}, False),
+    ({"pressure": 0.0}, False), ({"P": -1.0}, False), ({"pressure": 1e3}, True),
+    ({"contact_count": 0}, False), ({"coordination": 0.0}, False),
+    ({"coordination_nonrattler": 0.0}, False),                 # all rattlers
+    ({"coordination_nonrattler": 4.5}, True),                  # friction unknown: level 4
+    ({"coordination_nonrattler": 3.9, "mu": 0.5}, False),
+    ({"coordination_nonrattler": 4.2, "friction": 0.5}, True),
+    ({"coordination_nonrattler": 5.99, "friction": 0.0}, False),   # N unknown: level 6
+    ({"coordination_nonrattler": 5.96, "friction": 0.0, "particles": 256}, True),
+    ({"coordination_nonrattler": 5.94, "friction": 0.0, "particles": 256}, False),
+])
+def test_valid_measurements_rule(row, valid):
+    table = pl.DataFrame([row] * 3)
+    assert plots.valid_measurements(table).to_list() == [valid] * 3
+
+
+def test_fig_5_6_fits_and_draws_the_unrelaxed_row_apart():
+    good = hertz_table(seed=3).with_columns(relaxed=pl.lit(True))
+    bad = good.filter(pl.col("friction") == 0.5).head(1).with_columns(
+        bulk_modulus=pl.lit(BAD_MODULUS), relaxed=pl.lit(False))
+    fig = plots.fig_5_6(pl.concat([good, bad]))
+    texts = legend_texts(fig)
+    assert texts[-1] == plots.EXCLUDED_LABEL
+    for mu, text in zip((0.0, 0.5), texts, strict=False):
+        rows = good.filter(pl.col("friction") == mu)
+        f = power_law_fit(rows["pressure"].to_numpy(), rows["bulk_modulus"].to_numpy())
+        assert text == f"μ = {mu:g}: b = {format_uncertain(f.b, f.b_err)}"
+    assert_excluded_drawn(fig.axes[0], bad["pressure"].to_numpy(), [BAD_MODULUS])
+    assert_excluded_drawn(fig.axes[1], bad["fabric_trace"].to_numpy(), [BAD_MODULUS])
+
+
+def test_fig_5_3_reversible_curve_leaves_out_the_unrelaxed_amplitude():
+    wide = amplitude_scan_wide().with_columns(relaxed=pl.lit(True))
+    a_bad = wide["amplitude"][2]
+    bad = (pl.col("amplitude") == a_bad) & (pl.col("friction") == 1.0)
+    wide = wide.with_columns(
+        relaxed=~bad, **{f"bulk_modulus_{s}": pl.when(bad).then(k * BAD_MODULUS)
+                         .otherwise(pl.col(f"bulk_modulus_{s}"))
+                         for s, k in (("loading", 1), ("unloading", 2))})
+    fig = plots.fig_5_3(wide)
+    line = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "μ = 1, reversible")
+    a, y = line.get_data()
+    assert a_bad not in a
+    np.testing.assert_allclose(y, 0.4 * (1 + 10 * np.asarray(a)), rtol=1e-12)
+    assert_excluded_drawn(fig.axes[0], [a_bad, a_bad], [BAD_MODULUS / 5e10, 2 * BAD_MODULUS / 5e10])
+
+
+def test_shear_wave_velocity_fits_leave_out_the_unrelaxed_row():
+    table, _ = mixture_table()
+    good = table.filter(pl.col("rubber_stiffness").is_null()
+                        | (pl.col("rubber_stiffness") == "rubber 1")).with_columns(
+        relaxed=pl.lit(True))
+    bad = good.head(1).with_columns(shear_modulus=pl.lit(BAD_MODULUS), relaxed=pl.lit(False))
+    fig = plots.fig_shear_wave_velocity(pl.concat([good, bad]), DENSITIES)
+    fits = velocity_fits(plots.thesis_columns(good), DENSITIES).sort("rubber_fraction")
+    texts = legend_texts(fig, 0)
+    assert texts[-1] == plots.EXCLUDED_LABEL
+    for f, text in zip(fits.iter_rows(named=True), texts, strict=False):
+        assert f"β = {format_uncertain(f['beta'], f['beta_err'])}" in text
+    (cross,) = excluded_lines(fig.axes[0])
+    assert cross.get_xydata()[0, 0] == bad["pressure"][0]
+
+
+@pytest.mark.parametrize(("figure", "column"), [
+    (plots.fig_5_4, "bulk_modulus_star"), (plots.fig_5_5, "shear_modulus_star"),
+    (plots.fig_6_1, "pressure"), (plots.fig_6_2, "bulk_modulus"),
+    (plots.fig_6_3, "shear_modulus")])
+def test_every_figure_draws_an_unrelaxed_row_apart(figure, column):
+    table = linear_table() if figure in (plots.fig_5_4, plots.fig_5_5) else mixture_table()[0]
+    table = table.with_columns(relaxed=pl.lit(True))
+    bad = table.head(1).with_columns(pl.lit(BAD_MODULUS).alias(column), relaxed=pl.lit(False))
+    fig = figure(pl.concat([table, bad]))
+    assert_excluded_drawn(fig.axes[0], bad["volume_fraction" if figure in (
+        plots.fig_5_4, plots.fig_5_5, plots.fig_6_1) else "pressure"].to_numpy(), [BAD_MODULUS])

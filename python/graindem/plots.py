@@ -25,6 +25,15 @@ them (``volume_fraction`` → ``nu``, ``pressure`` → ``P``, ``bulk_modulus`` �
 values are null or NaN (a mode not probed, a non-dimensional modulus without a stiffness
 scale) are left out; on logarithmic axes so are values ≤ 0 (states below jamming).
 
+**Valid measurements.** A row is a measurement of a static, jammed state only if its
+relaxation converged, its linear response (if any) converged and the state is jammed
+(:func:`valid_measurements`, from whichever of the columns ``relaxed``,
+``response_converged``, ``P``, ``contact_count``, ``C``, ``coordination_nonrattler`` the table
+has). Every figure and :func:`curves` draw the other rows as grey crosses, with one legend entry
+'not relaxed, not converged or unjammed (excluded from fits)', and leave them out of every fit
+and of every line through points: their moduli are those of a state still moving or of a
+network that carries no load, and would bias the fits unseen.
+
 **Power laws.** On log–log axes of modulus against pressure, each curve gets the fit
 y = a (P/P_ref)^b of :func:`graindem.fits.power_law_fit` (P_ref the geometric mean of the
 curve's pressures), drawn dashed, with its exponent and standard error in the legend
@@ -178,6 +187,62 @@ def group_label(by: str | None, value: object) -> str | None:
     return f"{by} = {value}"
 
 
+# ---- valid measurements ----------------------------------------------------------------------
+
+ISOSTATIC_COORDINATION = 6.0
+"""C* at which a frictionless packing jams: 2d, the isostatic count in three dimensions."""
+FRICTIONAL_ISOSTATIC_COORDINATION = 4.0
+"""The least C* of a jammed frictional packing: d + 1, the isostatic count as μ → ∞ (finite μ
+jams between this and :data:`ISOSTATIC_COORDINATION`)."""
+FINITE_SIZE_ALLOWANCE = 12.0
+"""A packing of N spheres can jam with C* somewhat below the isostatic count: C* ≥ count − 12/N
+is accepted (more lenient than the least rigid periodic packing, d(N − 1) + 1 contacts, i.e.
+6 − 4/N without friction)."""
+EXCLUDED_LABEL = "not relaxed, not converged or unjammed (excluded from fits)"
+"""Legend entry of the rows :func:`valid_measurements` rejects."""
+
+
+def valid_measurements(table: pl.DataFrame) -> pl.Series:
+    """Per row of ``table`` (long or short column names), whether it is a valid measurement.
+
+    A row is rejected when a column it has says so:
+
+    - ``relaxed`` false: the relaxation (damped, or FIRE before a linear response) did not meet
+      its criterion, so the state still moves and its moduli are not those of a static state;
+    - ``response_converged`` false: the linear-response solves did not converge;
+    - not jammed: ``P`` ≤ 0, ``contact_count`` or ``C`` = 0 (no load-bearing network), or
+      ``coordination_nonrattler`` C* below the isostatic level — 6 for a frictionless state
+      (``mu`` = 0), else 4, the least any friction allows — less 12/N where ``particles`` gives
+      N (finite packings jam slightly below the isostatic count).
+
+    Absent columns, and null values, carry no information: such rows count as valid."""
+    t = thesis_columns(table)
+    flags = [pl.col(c).cast(pl.Boolean) for c in ("relaxed", "response_converged")
+             if c in t.columns]
+    valid = pl.all_horizontal(pl.lit(True), *flags, *_jammed(t)).fill_null(True)
+    return t.with_columns(valid.alias("valid"))["valid"]
+
+
+def _jammed(table: pl.DataFrame) -> list[pl.Expr]:
+    """The jamming checks of :func:`valid_measurements` that ``table``'s columns allow."""
+    checks = [pl.col(c) > 0 for c in ("P", "contact_count", "C") if c in table.columns]
+    if "coordination_nonrattler" in table.columns:
+        checks.append(pl.col("coordination_nonrattler") >= _isostatic_level(table))
+    return checks
+
+
+def _isostatic_level(table: pl.DataFrame) -> pl.Expr:
+    """The least C* of a jammed state per row: frictionless (``mu`` = 0) or not, less the
+    finite-size allowance where ``particles`` is known."""
+    frictionless = (pl.col("mu") == 0).fill_null(False) if "mu" in table.columns \
+        else pl.lit(False)
+    level = pl.when(frictionless).then(ISOSTATIC_COORDINATION) \
+        .otherwise(FRICTIONAL_ISOSTATIC_COORDINATION)
+    if "particles" in table.columns:
+        level = level - FINITE_SIZE_ALLOWANCE / pl.col("particles")
+    return level
+
+
 # ---- drawing ---------------------------------------------------------------------------------
 
 
@@ -211,17 +276,21 @@ def curves(ax: Axes, table: pl.DataFrame, x: str, y: str, *, by: str | None = No
            fit_range: tuple[float, float] | None = None, panel: str = "a",
            marker: str = "o", linestyle: str = "-",
            label_suffix: str = "") -> dict[object, PowerLawFit]:
-    """Draws ``y`` against ``x`` on ``ax``, one curve per value of ``by``: markers for every row
-    and a line through the mean of ``y`` at each ``x`` (samples of several seeds at the same
-    state). With ``fit``, a power law per curve (fitted to the rows with x in ``fit_range``)
-    is drawn dashed and its exponent put in the legend. Returns the fits by group value."""
+    """Draws ``y`` against ``x`` on ``ax``, one curve per value of ``by``: markers for every
+    valid row and a line through the mean of ``y`` at each ``x`` (samples of several seeds at
+    the same state). With ``fit``, a power law per curve (fitted to the valid rows with x in
+    ``fit_range``) is drawn dashed and its exponent put in the legend. Rows that are not valid
+    measurements (:func:`valid_measurements`: not relaxed, response not converged, unjammed)
+    are drawn as grey crosses and left out of the lines and the fits. Returns the fits by
+    group value."""
     data = _usable(table, x, y, logx, logy)
     if data.is_empty():
         raise ValueError(f"y: column {y!r} has no values to plot against {x!r}")
     if by is not None and by not in data.columns:
         by = None
+    valid = valid_measurements(data)
     fits: dict[object, PowerLawFit] = {}
-    for k, (value, group) in enumerate(_groups(data, by)):
+    for k, (value, group) in enumerate(_groups(data.filter(valid), by)):
         color = f"C{k % 10}"
         gx = group[x].cast(pl.Float64).to_numpy()
         gy = group[y].cast(pl.Float64).to_numpy()
@@ -241,10 +310,21 @@ def curves(ax: Axes, table: pl.DataFrame, x: str, y: str, *, by: str | None = No
         ax.plot(gx, gy, marker, ls="none", ms=4, color=color, alpha=0.8)
         ax.plot(mean[x].to_numpy(), mean[y].to_numpy(), linestyle, color=color, lw=1.0,
                 label=None if label is None else label + label_suffix)
+    _draw_excluded(ax, data.filter(~valid), x, y)
     _axes_style(ax, x, y, logx, logy, panel)
     if ax.get_legend_handles_labels()[1]:
         ax.legend(fontsize="small")
     return fits
+
+
+def _draw_excluded(ax: Axes, rows: pl.DataFrame, x: str, y: str) -> None:
+    """Grey crosses at the ``rows`` that are not valid measurements, labelled
+    :data:`EXCLUDED_LABEL` once per axes."""
+    if rows.is_empty():
+        return
+    labelled = EXCLUDED_LABEL in ax.get_legend_handles_labels()[1]
+    ax.plot(rows[x].cast(pl.Float64).to_numpy(), rows[y].cast(pl.Float64).to_numpy(), "x",
+            ls="none", ms=5, color="grey", label=None if labelled else EXCLUDED_LABEL)
 
 
 def _no_data(ax: Axes, text: str, panel: str) -> None:
@@ -261,7 +341,8 @@ def fig_5_3(table: pl.DataFrame, path: str | Path | None = None, *,
             star: bool = True) -> Figure:
     """Fig. 5.3: (a) B* and (b) G* against the strain amplitude, loading and unloading and
     their mean (the reversible part), one colour per μ; the flat part at small amplitude is
-    the elastic regime.
+    the elastic regime. Rows that are not valid measurements (:func:`valid_measurements`) are
+    grey crosses, left out of the curves.
 
     Columns: ``amplitude``, ``mu`` (optional), and either ``sign`` with ``B_star``/``G_star``
     (``B``/``G`` with ``star=False``), or the probe's ``bulk_modulus_loading`` …
@@ -275,7 +356,8 @@ def fig_5_3(table: pl.DataFrame, path: str | Path | None = None, *,
         if data.is_empty():
             raise ValueError(f"y: column {y!r} has no values to plot against 'amplitude'")
         by = "mu" if "mu" in data.columns else None
-        for k, (value, group) in enumerate(_groups(data, by)):
+        valid = valid_measurements(data)
+        for k, (value, group) in enumerate(_groups(data.filter(valid), by)):
             color = f"C{k % 10}"
             base = group_label(by, value)
             per_sign = {}
@@ -292,6 +374,7 @@ def fig_5_3(table: pl.DataFrame, path: str | Path | None = None, *,
                         0.5 * (both[y].to_numpy() + both[f"{y}_u"].to_numpy()), "-",
                         color=color, lw=2.0, alpha=0.5,
                         label=f"{base}, reversible" if base else "reversible")
+        _draw_excluded(ax, data.filter(~valid), "amplitude", y)
         _axes_style(ax, "amplitude", y, True, False, panel)
         ax.legend(fontsize="x-small")
     return _finish(fig, path)
@@ -412,7 +495,8 @@ def fig_shear_wave_velocity(table: pl.DataFrame, densities: Mapping[str, float],
     against α (± standard errors) with the Cha et al. (2014) relation
     β = 0.73 − 0.27 log10 α drawn over ``alpha_range`` [m/s] and the effective-medium β = 1/6.
     The caption lists what is missing from the experiments (:data:`experiments.MISSING`) and
-    the conditions that differ.
+    the conditions that differ. Rows that are not valid measurements
+    (:func:`valid_measurements`) are grey crosses in (a), left out of the fits.
 
     Columns: ``P``, ``G`` and the composition of
     :func:`graindem.experiments.with_shear_wave_velocity` (``rho_bulk``, or ``nu`` with
@@ -423,13 +507,14 @@ def fig_shear_wave_velocity(table: pl.DataFrame, densities: Mapping[str, float],
     if by is not None:     # pure glass may carry a null rubber fraction
         t = t.with_columns(pl.col(by).cast(pl.Float64).fill_null(0.0))
     v = experiments.with_shear_wave_velocity(t, densities)
-    fits = experiments.velocity_fits(t, densities, by=by)
+    fits = experiments.velocity_fits(t.filter(valid_measurements(t)), densities, by=by)
     fig, axes = _new_figure(2, width=5.5)
     fig.set_figheight(5.2)
     data = _usable(v, "P", "Vs", True, True)
     if data.is_empty():
         raise ValueError("G: no positive shear modulus to convert to V_s")
-    for k, (value, group) in enumerate(_groups(data, by)):
+    valid = valid_measurements(data)
+    for k, (value, group) in enumerate(_groups(data.filter(valid), by)):
         color = f"C{k % 10}"
         gx, gy = group["P"].to_numpy(), group["Vs"].to_numpy()
         label = group_label(by, value) or "DEM"
@@ -442,6 +527,7 @@ def fig_shear_wave_velocity(table: pl.DataFrame, densities: Mapping[str, float],
             axes[0].plot(xs, f["alpha"] * (xs / experiments.REFERENCE_STRESS) ** f["beta"],
                          "--", color=color, lw=1.0)
         axes[0].plot(gx, gy, "o", ms=4, color=color, label=label)
+    _draw_excluded(axes[0], data.filter(~valid), "P", "Vs")
     _axes_style(axes[0], "P", "Vs", True, True, "a")
     axes[0].set_xlabel("confining stress σ' = P [Pa]")
     axes[0].legend(fontsize="x-small")
