@@ -19,6 +19,13 @@ Usage::
 
     python examples/prepare_full.py                       # the full size (about an hour)
     python examples/prepare_full.py --particles 1000 --states 0.8,0.7   # a quick look
+    python examples/prepare_full.py --particles 256       # all nine states in about 25 s
+
+The overlap guard is the preparation's (:data:`graindem.protocols.prepare.LINEAR_OVERLAP_LIMIT`:
+a run stops when an overlap exceeds 0.8 of the smaller radius; a full radius with friction).
+The compression to ν = 0.82 presses the smallest spheres into their neighbours by up to about
+half their radius at every N; with the engine's default of 0.5, N = 256 (seed 1) stopped at
+step 15743 on an overlap of 0.501 and the full-size run passed with 1 % to spare.
 
 RUN TIME, measured once with the defaults (2 cores shared with other jobs, load average 5–9):
 59 min wall, 48 min CPU. Preparation 67 s; probes 2.5–6 min per state at ν ≥ 0.68
@@ -50,6 +57,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -58,7 +66,7 @@ import polars as pl
 
 import graindem as gd
 from graindem.packing import random_sample
-from graindem.protocols.prepare import prepare
+from graindem.protocols.prepare import Preparation, prepare
 from graindem.protocols.probe import probe
 
 matplotlib.use("Agg")
@@ -68,15 +76,29 @@ STATES = (0.82, 0.80, 0.78, 0.76, 0.74, 0.72, 0.70, 0.68, 0.67)
 """Probed volume fractions on the decompression branch (0.82 → 0.5)."""
 
 
+FRICTIONAL_OVERLAP_LIMIT = 1.0
+"""Overlap guard with friction: a run stops when δ > 1.0 min(r_a, r_b). A frictional packing
+jams lower (ν ≈ 0.60) and is pressed further past jamming at ν_max = 0.82 than the frictionless
+one, whose limit is the protocol's own (:data:`graindem.protocols.prepare.LINEAR_OVERLAP_LIMIT`,
+0.8: the compression overlaps the smallest spheres by up to about half their radius)."""
+
+
+def prepare_sample(particles: int, *, friction: float = 0.0, seed: int = 1,
+                   states: Sequence[float] = STATES) -> Preparation:
+    """The sample of Table 5.1 (⟨r⟩ = 1 mm, W = 3) prepared by §5.3.1, with snapshots at
+    ``states`` on the decompression branch."""
+    material = gd.LINEAR_GLASS.replace(friction=friction)
+    sample = random_sample(particles, mean_radius=1e-3, polydispersity=3,
+                           materials=[material], seed=seed)
+    guard = {"max_overlap_fraction": FRICTIONAL_OVERLAP_LIMIT} if friction > 0 else {}
+    return prepare(sample, snapshot_fractions=states, record_every=100, **guard)
+
+
 def main(out: Path, *, particles: int = 9261, states=STATES, friction: float = 0.0,
          amplitude: float = 1e-6, seed: int = 1, max_steps: int = 200_000) -> pl.DataFrame:
     out.mkdir(parents=True, exist_ok=True)
-    material = gd.LINEAR_GLASS.replace(friction=friction)
     t0 = time.perf_counter()
-    sample = random_sample(particles, mean_radius=1e-3, polydispersity=3,
-                           materials=[material], seed=seed)
-    prep = prepare(sample, snapshot_fractions=states, record_every=100,
-                   max_overlap_fraction=1.0 if friction > 0 else 0.5)
+    prep = prepare_sample(particles, friction=friction, seed=seed, states=states)
     t_prep = time.perf_counter() - t0
     prep.series.write_parquet(out / "prepare_full_series.parquet")
     nu_c = prep.jamming_fraction()

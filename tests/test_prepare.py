@@ -15,15 +15,24 @@ relaxed snapshots of four N = 1000 samples (seeds 31–34) and two N = 4000 samp
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import polars as pl
 import pytest
 
-from graindem import LINEAR_GLASS
+from graindem import GLASS, LINEAR_GLASS, InstabilityError
 from graindem.measure import measure
 from graindem.packing import fcc_crystal, fcc_moduli, random_sample
 from graindem.protocols.base import Phase, restore, take_snapshot, velocity_gradient_for
-from graindem.protocols.prepare import jamming_fraction, prepare, thesis_phases
+from graindem.protocols.prepare import (
+    LINEAR_OVERLAP_LIMIT,
+    jamming_fraction,
+    prepare,
+    thesis_phases,
+)
 from graindem.protocols.relax import CRITERIA, relax, relaxation_damping
 from graindem.protocols.servo import servo_pressure, servo_stress
 
@@ -224,3 +233,67 @@ def test_snapshot_fractions_must_lie_on_the_branch():
         prepare(s, phases=thesis_phases(steps=10), snapshot_fractions=[0.9])
     with pytest.raises(ValueError, match="sample"):
         prepare("gas")
+
+
+# ---- the overlap guard of the preparation ------------------------------------------------------
+# ``python examples/prepare_full.py --particles 256`` (seed 1) stopped at step 15743, 3743 steps
+# into the compression to ν_max = 0.82 (ν ≈ 0.794): a sphere of r = 0.507 mm pressed into one of
+# 1.345 mm by 0.501 of its radius, over the engine's default limit of 0.5. The overlap is the
+# compression's, not the step's (LINEAR_OVERLAP_LIMIT documents the measurements).
+
+PREPARE_FULL = Path(__file__).resolve().parents[1] / "examples" / "prepare_full.py"
+SMALL = dict(n=256, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=1)
+
+
+@pytest.fixture(scope="module")
+def prepare_full():
+    spec = importlib.util.spec_from_file_location("prepare_full_example", PREPARE_FULL)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def small_example(prepare_full):
+    """The example's preparation at N = 256, seed 1 (20000 steps, about 1.5 s)."""
+    return prepare_full.prepare_sample(256, seed=1, states=(0.82, 0.7))
+
+
+def test_the_engine_default_limit_stops_the_small_sample_in_its_compression():
+    """The failing condition itself: phases 1–4 under a guard of half a radius."""
+    s = random_sample(**SMALL)
+    with pytest.raises(InstabilityError, match="overlap reached") as info:
+        prepare(s, phases=thesis_phases("linear")[:4], max_overlap_fraction=0.5)
+    assert 12_000 <= info.value.step < 16_000  # in phase 4, the compression to 0.82
+
+
+def test_the_documented_example_prepares_a_small_sample(small_example):
+    assert [s["volume_fraction"] for s in small_example.snapshots] == [0.82, 0.7]
+    assert small_example.scene["max_overlap_fraction"] == LINEAR_OVERLAP_LIMIT
+    assert small_example.simulation.volume_fraction() == pytest.approx(0.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("law, settings, expected", [
+    ("linear", {}, LINEAR_OVERLAP_LIMIT),
+    ("linear", {"max_overlap_fraction": 0.6}, 0.6),
+    ("hertz", {}, None),  # the engine's 0.5: Hertz's law is a small-strain law
+])
+def test_the_linear_preparation_guards_at_its_own_limit_unless_told(law, settings, expected):
+    material = LINEAR_GLASS if law == "linear" else GLASS
+    s = random_sample(50, mean_radius=1e-3, polydispersity=3, materials=[material], seed=2)
+    prep = prepare(s, law=law, phases=thesis_phases(law, steps=10)[:1], **settings)
+    assert prep.scene.get("max_overlap_fraction") == expected
+
+
+def test_the_raised_limit_still_stops_a_runaway_within_a_few_steps(small_example):
+    """At ν = 0.82 with Δt 1.5 times the stability limit the overlaps pass 0.8 within two steps
+    (as they pass 0.5): the guard still does what it is for."""
+    snap = small_example.snapshots[0]
+    scene = dict(snap["scene"], allow_unstable_dt=True)
+    sim = restore(dict(snap, scene=scene))
+    start = sim.step
+    sim.dt = 1.5 * sim.stability_limit()["dt_max"]
+    with pytest.raises(InstabilityError) as info:
+        sim.run(1000)
+    assert info.value.step - start <= 5

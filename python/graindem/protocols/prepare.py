@@ -40,6 +40,16 @@ THESIS_MAX_FRACTION = 0.82
 """ν_max of phase 4 (§5.3.1, stated for the linear law; §5.4.2 keeps the procedure for Hertz)."""
 THESIS_PLATEAU_FRACTION = 0.5
 """ν of phases 2–3 and the end of the decompression."""
+LINEAR_OVERLAP_LIMIT = 0.8
+"""``max_overlap_fraction`` of :func:`prepare` with the linear law unless the caller sets one: a
+run stops when an overlap δ = r_a + r_b − |x_a − x_b| [m] exceeds 0.8 min(r_a, r_b).
+
+The compression to ν_max = 0.82 itself presses the smallest spheres about half a radius deep
+(W = 3, Table 5.1: 0.32–0.47 at the end of the compression, transients up to 0.506 at N = 256),
+whatever the step or the rate, so the engine's 0.5 stopped the thesis's protocol at random. The
+linear law has no geometric limit, and a runaway step passes 0.8 within a few steps of passing
+0.5 (measurements in ``docs/decisions.md``). Hertz keeps the engine's 0.5: beyond it Hertz's
+small-strain law no longer describes the material."""
 
 
 def thesis_phases(law: str = "linear", *, steps: int | None = None,
@@ -138,6 +148,14 @@ def _split(phase: Phase, start: float, stops: list[float]) -> list[tuple[Phase, 
     return parts
 
 
+def _with_overlap_limit(law: str, settings: dict) -> dict:
+    """``settings`` with ``max_overlap_fraction`` = :data:`LINEAR_OVERLAP_LIMIT` for the linear
+    law when the caller gave none; other laws keep the engine's default."""
+    if law == "linear" and "max_overlap_fraction" not in settings:
+        return {**settings, "max_overlap_fraction": LINEAR_OVERLAP_LIMIT}
+    return settings
+
+
 def prepare(
     sample: Sample,
     *,
@@ -161,7 +179,10 @@ def prepare(
         dt: time step [s] (Table 5.1: 1e-8 s).
         background_damping: γ_b [kg/s] (Table 5.1: 0.1 kg/s).
         settings: further :class:`~graindem.Simulation` arguments (tangential, attraction,
-            integrator, threads, max_overlap_fraction, ...).
+            integrator, threads, max_overlap_fraction, ...); with the linear law
+            ``max_overlap_fraction`` defaults to :data:`LINEAR_OVERLAP_LIMIT` (0.8 of the smaller
+            radius), since the compression to ν_max = 0.82 overlaps the smallest spheres by up to
+            about half their radius.
     """
     if not isinstance(sample, Sample):
         raise ValueError(f"sample: = {sample!r} is not a graindem.packing.Sample")
@@ -179,7 +200,7 @@ def prepare(
                              f"decompress (it starts at ν = {start:.4g})")
         stops = _fractions_on_branch(snapshot_fractions, start, last.volume_fraction)
     kwargs = sample.simulation_kwargs(law=law, dt=dt, background_damping=background_damping,
-                                      **settings)
+                                      **_with_overlap_limit(law, settings))
     sim = Simulation(**kwargs)
     scene = scene_of(kwargs)
     recorder = Recorder(record_every)
