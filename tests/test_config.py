@@ -10,6 +10,8 @@ import dataclasses
 import pytest
 
 from graindem import GLASS, LINEAR_GLASS, RUBBER_1, RUBBER_3
+from graindem.protocols.prepare import LINEAR_OVERLAP_LIMIT
+from graindem.simulation import MAX_OVERLAP_FRACTION
 from graindem.studies import ConfigError, Study, quick, samples
 from graindem.studies.config import Axes, Phase, linear_response_available
 
@@ -125,6 +127,23 @@ def test_defaults_are_the_thesis_linear_protocol():
     assert s.prepare.volume_fraction == 0.3
     assert s.contact.time_step == 1e-8 and s.contact.background_damping == 0.1  # Table 5.1
     assert s.probe.relaxation.threshold == 1e-8
+
+
+def test_the_overlap_guard_defaults_to_the_preparation_s_for_the_law():
+    """0.8 of the smaller radius for the linear law (its compression to ν = 0.82 reaches half a
+    radius), the engine's 0.5 for Hertz; a value given is kept, and the default resolved so that
+    the study file and the sample keys say what was used."""
+    linear = Study(name="f", materials={"glass": "linear_glass"},
+                   sweep={"volume_fraction": [0.7]})
+    hertz = Study(name="h", materials={"glass": "glass"}, contact={"law": "hertz"},
+                  sweep={"volume_fraction": [0.7]})
+    assert linear.contact.max_overlap_fraction == LINEAR_OVERLAP_LIMIT == 0.8
+    assert hertz.contact.max_overlap_fraction == MAX_OVERLAP_FRACTION == 0.5
+    assert linear.to_dict()["contact"]["max_overlap_fraction"] == 0.8
+    given = Study(name="f", materials={"glass": "linear_glass"},
+                  contact={"max_overlap_fraction": 0.5}, sweep={"volume_fraction": [0.7]})
+    assert given.contact.max_overlap_fraction == 0.5
+    assert samples(given)[0].key != samples(linear)[0].key
 
 
 def _toml_dict() -> dict:

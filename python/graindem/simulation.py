@@ -31,6 +31,10 @@ from graindem.units import THESIS, UnitSystem
 
 InstabilityError = _graindem.InstabilityError
 
+MAX_OVERLAP_FRACTION = 0.5
+"""The default ``max_overlap_fraction`` of a :class:`Simulation`: a run stops when an overlap
+exceeds half the smaller radius."""
+
 _PAIR_DIMS = {
     "linear": {
         "stiffness": U.STIFFNESS,
@@ -215,7 +219,7 @@ class Simulation:
         bonds: Sequence[Bond] = (),
         units: UnitSystem = THESIS,
         threads: int = 0,
-        max_overlap_fraction: float = 0.5,
+        max_overlap_fraction: float = MAX_OVERLAP_FRACTION,
         allow_unstable_dt: bool = False,
     ) -> None:
         check_scene(radius, materials)  # refuse a scene far beyond the memory before copying

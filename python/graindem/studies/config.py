@@ -62,9 +62,11 @@ from graindem.materials import (
     Material,
 )
 from graindem.packing import THESIS_VELOCITY
+from graindem.protocols.prepare import LINEAR_OVERLAP_LIMIT
 from graindem.protocols.probe import INCREMENT_CRITERIA, MODES
 from graindem.protocols.relax import CRITERIA as RELAX_CRITERIA
 from graindem.protocols.target_pressure import PATHS as PRESSURE_PATHS
+from graindem.simulation import MAX_OVERLAP_FRACTION
 
 PRESETS: dict[str, Material] = {
     "linear_glass": LINEAR_GLASS,
@@ -187,9 +189,11 @@ class ContactLaw(_Node):
         time_step: Δt [s] (Tables 5.1, 5.2, 6.2: 1e-8 s, about t_c/50 of two linear-glass
             spheres, §5.3.1).
         max_overlap_fraction: a run stops (the sample fails) when an overlap exceeds this
-            fraction of the smaller radius (the guard of :class:`~graindem.Simulation`). Dense
-            linear-law states reach large overlaps: at ν = 0.82 with k = 1e8 N/m (Table 5.1) a
-            small sphere of a W = 3 packing overlaps by about half its radius.
+            fraction of the smaller radius (the guard of :class:`~graindem.Simulation`). By
+            default that of the preparation for the law: 0.8 for the linear law
+            (:data:`~graindem.protocols.prepare.LINEAR_OVERLAP_LIMIT`: at ν = 0.82 with
+            k = 1e8 N/m, Table 5.1, a small sphere of a W = 3 packing overlaps by about half
+            its radius), 0.5 for Hertz (the engine's).
     """
 
     law: str = "linear"
@@ -197,7 +201,7 @@ class ContactLaw(_Node):
     attraction: str = "allowed"
     background_damping: float = BACKGROUND_DAMPING
     time_step: float = THESIS_TIME_STEP
-    max_overlap_fraction: float = 0.5
+    max_overlap_fraction: float | None = None
 
     def _check(self) -> None:
         _text("law", self.law, LAWS)
@@ -206,8 +210,10 @@ class ContactLaw(_Node):
         _set(self, "background_damping",
              _number("background_damping", self.background_damping, ge=0))
         _set(self, "time_step", _number("time_step", self.time_step, gt=0))
-        _set(self, "max_overlap_fraction",
-             _number("max_overlap_fraction", self.max_overlap_fraction, gt=0, le=1))
+        limit = self.max_overlap_fraction
+        if limit is None:
+            limit = LINEAR_OVERLAP_LIMIT if self.law == "linear" else MAX_OVERLAP_FRACTION
+        _set(self, "max_overlap_fraction", _number("max_overlap_fraction", limit, gt=0, le=1))
 
 
 @dataclass(frozen=True)
