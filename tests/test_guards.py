@@ -189,6 +189,10 @@ def test_an_overlap_report_blames_the_time_step_only_above_the_suggested_one():
         sim.run(10)
     assert info.value.step == 0
     assert "not the time step" not in str(info.value)
+    # the step may be the cause, or the scene: a smaller step does not shorten the overlaps of
+    # a compression (docs/decisions.md), so both remedies are named
+    assert "a shorter time step if the step caused it, or a larger max_overlap_fraction" in \
+        str(info.value)
     assert f"suggested dt <= {suggested:.4e} s" in str(info.value)
     assert info.value.suggested_dt == pytest.approx(suggested, rel=ROUND_OFF)
 

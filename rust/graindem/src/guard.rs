@@ -88,7 +88,10 @@ const REPORTED: usize = 8;
 /// compressed past what its spheres can take (a frictional packing of radius ratio 3
 /// compressed to ν = 0.82 overlaps its smallest spheres by more than half their radius,
 /// `docs/results.md`), a collision faster than the Hertz limit was set for, or the initial
-/// positions; it then suggests no other step. Returns the reason and the step to suggest.
+/// positions; it then suggests no other step. Above it, either may have: a step too long for
+/// the contact, or the same scene (a smaller step does not shorten a compression's overlaps,
+/// `docs/decisions.md`), so the report names both remedies. Returns the reason and the step to
+/// suggest.
 pub(crate) fn overlap_reason(
     worst: f64,
     max_overlap_fraction: f64,
@@ -105,7 +108,11 @@ pub(crate) fn overlap_reason(
         );
         (reason, None)
     } else {
-        (reached, suggested_dt)
+        let reason = format!(
+            "{reached}: a shorter time step if the step caused it, or a larger \
+             max_overlap_fraction if the scene presses the spheres that deep"
+        );
+        (reason, suggested_dt)
     }
 }
 
@@ -365,6 +372,17 @@ mod tests {
     use crate::particles::ParticlesInit;
     use crate::periodic_box::Boundary;
     use crate::simulation::StepParams;
+
+    #[test]
+    fn an_overlap_report_names_the_step_only_where_it_may_be_the_cause() {
+        let (above, suggested) = overlap_reason(0.51, 0.5, 2.0, Some(1.0));
+        assert_eq!(suggested, Some(1.0));
+        assert!(above.starts_with("an overlap reached 0.510 of a radius (limit 0.5): "));
+        assert!(above.contains("a shorter time step") && above.contains("max_overlap_fraction"));
+        let (resolved, suggested) = overlap_reason(0.51, 0.5, 1.0, Some(1.0));
+        assert_eq!(suggested, None);
+        assert!(resolved.contains("not the time step") && !resolved.contains("shorter"));
+    }
 
     /// Two unit masses joined by a spring k = 1 of zero rest length (ω² = k/m_ij = 2), 0.1 apart
     /// along x: f = −k l − γ (v_i − v_j), a linear oscillator at any amplitude.
