@@ -9,6 +9,7 @@ the same sample. Statistical checks use the standard error of the sample mean wi
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -77,6 +78,85 @@ def test_same_seed_same_sample_other_seed_other_sample():
     for f in ("radius", "position", "velocity", "material"):
         assert np.array_equal(getattr(a, f), getattr(b, f))
     assert not np.array_equal(a.radius, c.radius)
+
+
+def _reference_gas(n: int, w: float, mean: float, nu0: float, v0: float, seed: int):
+    """The gas of one material by its definition, one candidate at a time: radii, the material
+    draw (a permutation), then largest first the first candidate centre at which the sphere
+    overlaps none placed (|d|² ≥ (r_a + r_b)², minimum image, against all of them), then the
+    velocities."""
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(2.0 / (w + 1.0), 2.0 * w / (w + 1.0), n) * mean
+    rng.permutation(n)
+    edge = (np.sum(4.0 / 3.0 * np.pi * radius**3) / nu0) ** (1.0 / 3.0)
+    x = np.zeros((n, 3))
+    placed: list[int] = []
+    for i in np.argsort(-radius, kind="stable"):
+        while True:
+            p = rng.uniform(0.0, edge, 3)
+            d = p - x[placed]
+            d -= edge * np.round(d / edge)
+            reach = radius[i] + radius[placed]
+            if np.all(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2] >= reach**2):
+                break
+        x[i] = p
+        placed.append(i)
+    return radius, x, rng.uniform(-v0, v0, (n, 3))
+
+
+@pytest.mark.parametrize("n, w, nu0, seed", [(300, 3, 0.3, 1), (300, 1, 0.3, 2),
+                                             (200, 5, 0.2, 3), (1, 1, 0.3, 4)])
+def test_the_gas_is_each_sphere_s_first_free_candidate_in_the_generator_s_order(n, w, nu0, seed):
+    """The placement runs in the engine with a cell grid; it must make the decisions of the
+    definition, with the candidates drawn from the seed's stream in the same order, so that the
+    velocities drawn after it are the same too (bit for bit)."""
+    s = random_sample(n, mean_radius=1e-3, polydispersity=w, materials=[LINEAR_GLASS],
+                      volume_fraction=nu0, velocity=0.1, seed=seed)
+    radius, position, velocity = _reference_gas(n, w, 1e-3, nu0, 0.1, seed)
+    assert np.array_equal(s.radius, radius)
+    assert np.array_equal(s.position, position)
+    assert np.array_equal(s.velocity, velocity)
+
+
+def test_a_gas_too_dense_for_random_addition_names_the_fraction():
+    with pytest.raises(ValueError, match=r"^volume_fraction: no free place for sphere \d+ after "
+                                         r"20 draws"):
+        random_sample(200, mean_radius=1e-3, polydispersity=1, materials=[LINEAR_GLASS],
+                      volume_fraction=0.45, max_draws=20, seed=1)
+
+
+@pytest.mark.parametrize("radius, edge, max_draws, field", [
+    ([1.0, 0.0], 10.0, 10, "radius[1]"), ([], 10.0, 10, "radius"),
+    ([1.0], float("nan"), 10, "edge"), ([1.0], 10.0, 0, "max_draws"),
+])
+def test_the_engine_placement_names_a_bad_input(radius, edge, max_draws, field):
+    from graindem import _graindem
+
+    with pytest.raises(ValueError, match=rf"^{re.escape(field)}: "):
+        _graindem.RandomAddition(np.array(radius, dtype=float), edge, max_draws)
+
+
+def test_shares_by_volume_are_the_greedy_choice_of_their_definition():
+    """Each particle, in the generator's random order, goes to the material furthest below its
+    share: ``argmax(shares · Σ placed − placed)``, materials of share 0 never."""
+    from graindem.packing import _assign_by_volume
+
+    for shares, seed in (([0.5, 0.5], 1), ([0.3, 0.7], 2), ([0.2, 0.0, 0.8], 3)):
+        shares = np.array(shares)
+        scale3 = np.array([1.0, 0.8, 1.3][: len(shares)]) ** 3
+        unit = np.random.default_rng(seed).uniform(0.5, 1.5, 2000) ** 3
+        rng = np.random.default_rng(seed)
+        got = _assign_by_volume(unit, shares, scale3, rng)
+        ref_rng = np.random.default_rng(seed)
+        want = np.empty(len(unit), dtype=np.int64)
+        placed = np.zeros(len(shares))
+        excluded = np.where(shares > 0, 0.0, -np.inf)
+        for i in ref_rng.permutation(len(unit)):
+            k = int(np.argmax(shares * placed.sum() - placed + excluded))
+            want[i] = k
+            placed[k] += unit[i] * scale3[k]
+        assert np.array_equal(got, want)
+        assert rng.bit_generator.state == ref_rng.bit_generator.state
 
 
 def test_composition_by_count_is_exact():

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from graindem import _graindem
 from graindem.limits import check_fits
 from graindem.materials import Material
 from graindem.simulation import Simulation
@@ -203,13 +204,23 @@ def _assign_by_volume(unit_volume: np.ndarray, shares: np.ndarray, scale3: np.nd
     Particle i has volume ``unit_volume[i] * scale3[k]`` in material k (scale3 = ⟨r_k⟩³). In random
     order, each particle goes to the material furthest below its share of the volume placed so
     far, so every share ends within about one particle's volume."""
-    material = np.empty(len(unit_volume), dtype=np.int64)
-    placed = np.zeros(len(shares))
-    excluded = np.where(shares > 0, 0.0, -np.inf)
-    for i in rng.permutation(len(unit_volume)):
-        k = int(np.argmax(shares * placed.sum() - placed + excluded))
+    order = rng.permutation(len(unit_volume))
+    material = np.zeros(len(unit_volume), dtype=np.int64)
+    if len(shares) == 1:
+        return material
+    # Plain floats: the loop is sequential, and numpy's per-call cost on vectors of two or
+    # three elements cost ~6 µs a particle. The same operations in the same order as
+    # ``argmax(shares * placed.sum() - placed + excluded)`` (numpy sums fewer than eight
+    # elements one after the other), so the same choices.
+    share, scale = [float(v) for v in shares], [float(v) for v in scale3]
+    excluded = [0.0 if v > 0 else -math.inf for v in share]
+    placed = [0.0] * len(share)
+    kinds = range(len(share))
+    for i, volume in zip(order.tolist(), unit_volume[order].tolist(), strict=True):
+        total = sum(placed)
+        k = max(kinds, key=lambda m: share[m] * total - placed[m] + excluded[m])
         material[i] = k
-        placed[k] += unit_volume[i] * scale3[k]
+        placed[k] += volume * scale[k]
     return material
 
 
@@ -218,41 +229,25 @@ def _assign_by_volume(unit_volume: np.ndarray, shares: np.ndarray, scale3: np.nd
 
 def _place_without_overlap(radius: np.ndarray, edge: float, rng: np.random.Generator,
                            max_draws: int) -> np.ndarray:
-    """Random sequential addition in a periodic cube of ``edge``, largest sphere first.
+    """Random sequential addition in a periodic cube of ``edge``, largest sphere first: each
+    sphere keeps the first of its candidate centres, uniform in the cube, that overlaps no
+    sphere placed before it (``graindem.placement`` in the engine, with a cell grid).
 
-    A cell grid of width ≥ 2 r_max holds the placed spheres; a candidate centre is compared with
-    the spheres of its 27 neighbouring cells (minimum image; in a grid of fewer than three cells
-    a side some of them coincide, which only repeats a comparison)."""
-    n = len(radius)
-    nc = max(1, int(edge // (2.0 * radius.max())))
-    width = edge / nc
-    capacity = 8 + int(math.ceil(width**3 / (4.0 / 3.0 * math.pi * radius.min() ** 3)))
-    grid = np.full((nc, nc, nc, capacity), -1, dtype=np.int64)
-    fill = np.zeros((nc, nc, nc), dtype=np.int64)
-    x = np.zeros((n, 3))
-    shifts = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)])
-    for i in np.argsort(-radius, kind="stable"):
-        for _ in range(max_draws):
-            p = rng.uniform(0.0, edge, 3)
-            cell = np.minimum((p // width).astype(np.int64), nc - 1)
-            cells = (cell + shifts) % nc
-            others = grid[cells[:, 0], cells[:, 1], cells[:, 2]].ravel()
-            others = others[others >= 0]
-            d = p - x[others]
-            d -= edge * np.round(d / edge)
-            if np.all(np.einsum("ij,ij->i", d, d) >= (radius[i] + radius[others]) ** 2):
-                x[i] = p
-                c = tuple(cell)
-                if fill[c] == capacity:  # cannot happen for non-overlapping spheres
-                    raise RuntimeError("cell grid overflow")
-                grid[c + (fill[c],)] = i
-                fill[c] += 1
-                break
-        else:
+    The candidates are drawn from ``rng`` as they are used, one (x, y, z) after the other, so
+    the generator ends where it would after drawing them one by one: a batch holds one
+    candidate per sphere still to place, each of which needs at least one, so every batch is
+    used up before the next is drawn."""
+    order = np.argsort(-radius, kind="stable")
+    rsa = _graindem.RandomAddition(np.ascontiguousarray(radius[order]), edge, max_draws)
+    while (left := len(radius) - rsa.placed) > 0:
+        _, state, sphere = rsa.add(rng.uniform(0.0, edge, (left, 3)))
+        if state == "no_room":
             raise ValueError(
-                f"volume_fraction: no free place for sphere {i} after {max_draws} draws; "
-                "the start fraction is too high for random sequential addition (keep it <= 0.35)"
-            )
+                f"volume_fraction: no free place for sphere {order[sphere]} after {max_draws} "
+                "draws; the start fraction is too high for random sequential addition (keep it "
+                "<= 0.35)")
+    x = np.empty((len(radius), 3))
+    x[order] = rsa.positions()
     return x
 
 

@@ -3,6 +3,7 @@
 mod convert;
 mod engine;
 mod errors;
+mod placement;
 
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
@@ -28,6 +29,7 @@ fn core_round_trip_ns(py: Python<'_>, rounds: Option<&Bound<'_, PyAny>>) -> PyRe
 #[pymodule]
 fn _graindem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<engine::Engine>()?;
+    m.add_class::<placement::RandomAddition>()?;
     m.add_function(wrap_pyfunction!(core_round_trip_ns, m)?)?;
     m.add(
         "InstabilityError",

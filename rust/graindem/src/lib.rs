@@ -33,6 +33,7 @@ pub mod measure;
 pub mod neighbor;
 pub mod particles;
 pub mod periodic_box;
+pub mod placement;
 pub mod reduce;
 mod region;
 pub mod response;
