@@ -14,9 +14,10 @@ G* = δ(σ_xx − σ_yy)*/(2 δ(ε_xx − ε_yy)) (eq. 5.12), made dimensionless
 (default ``out/quickstart``). Rerunning with the same ``DIR`` reuses the stored samples.
 
 ν_max = 0.82 is the thesis's: with the linear law the smallest spheres (r_min = 0.5 mm) then
-overlap by about half their radius, beyond the default overlap guard (0.5 of the smaller
-radius), so the study raises ``contact.max_overlap_fraction`` to 0.8; the linear law has no
-geometric limit on the overlap, and the guard only catches runaway steps.
+overlap by about half their radius, beyond the engine's overlap guard (0.5 of the smaller
+radius), so the study guards at 0.8 (``contact.max_overlap_fraction``, set here although it is
+the default for the linear law); the linear law has no geometric limit on the overlap, and the
+guard only catches runaway steps.
 
 Measured run time: 19 s wall time on 2 idle cores, 47 s on cores shared with other jobs (two
 worker processes, one sample each).
