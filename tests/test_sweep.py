@@ -242,22 +242,17 @@ Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), {out!r}, collision).run
 """
 
 
-def test_killed_sweep_resumes_without_recomputing_or_losing_samples(tmp_path, monkeypatch):
-    """SIGKILL the whole process group (the sweep and its workers) after a few samples are
-    stored; the rerun computes exactly the others, and its table equals an uninterrupted run's."""
-    total = 5 * 2
-    out = tmp_path / "killed"
-    killed_log = tmp_path / "killed.log"
-    env = dict(os.environ, **{CALL_LOG: str(killed_log), DELAY: "0.4"})
-    here = str(Path(__file__).parent)
-    script = _KILLED_RUN.format(paths=[here, *sys.path], module=collision.__module__,
-                                out=str(out))
+def _kill_once_stored(out: Path, env: dict, at_least: int) -> int:
+    """Runs ``_KILLED_RUN`` into ``out`` in a process group of its own, SIGKILLs the group once
+    ``at_least`` results are stored, and returns the group leader's exit status."""
+    script = _KILLED_RUN.format(paths=[str(Path(__file__).parent), *sys.path],
+                                module=collision.__module__, out=str(out))
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     sweep = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
     deadline = time.monotonic() + 120
     try:
-        while len(stored(sweep)) < 3:
+        while len(stored(sweep)) < at_least:
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no sample finished in time"
             time.sleep(0.02)
@@ -265,7 +260,18 @@ def test_killed_sweep_resumes_without_recomputing_or_losing_samples(tmp_path, mo
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         proc.stderr.close()
-    assert proc.returncode == -signal.SIGKILL
+    return proc.returncode
+
+
+def test_killed_sweep_resumes_without_recomputing_or_losing_samples(tmp_path, monkeypatch):
+    """SIGKILL the whole process group (the sweep and its workers) after a few samples are
+    stored; the rerun computes exactly the others, and its table equals an uninterrupted run's."""
+    total = 5 * 2
+    out = tmp_path / "killed"
+    killed_log = tmp_path / "killed.log"
+    env = dict(os.environ, **{CALL_LOG: str(killed_log), DELAY: "0.4"})
+    assert _kill_once_stored(out, env, at_least=3) == -signal.SIGKILL
+    sweep = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
     survivors = stored(sweep)
     assert 3 <= len(survivors) < total
 
@@ -314,22 +320,10 @@ def test_a_changed_study_killed_midway_leaves_the_table_with_its_own_study(tmp_p
     out = tmp_path / "out"
     first = small_study(friction=[0.0, 0.25])
     before = Sweep(first, out, collision).run(workers=0, progress=False)
-    env = dict(os.environ, **{DELAY: "0.4"})
-    script = _KILLED_RUN.format(paths=[str(Path(__file__).parent), *sys.path],
-                                module=collision.__module__, out=str(out))
-    proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # the first study's 4 samples, then at least one of the bigger one's
+    assert _kill_once_stored(out, dict(os.environ, **{DELAY: "0.4"}), at_least=5) == \
+        -signal.SIGKILL
     bigger = Sweep(small_study(friction=[0.0, 0.25, 0.5, 0.75, 1.0]), out, collision)
-    deadline = time.monotonic() + 120
-    try:
-        while len(stored(bigger)) <= 4:
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline, "no sample finished in time"
-            time.sleep(0.02)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-        proc.stderr.close()
     assert Study.from_dict(json.loads((out / "study.json").read_text())) == first
     assert pl.read_parquet(out / "table.parquet").equals(before.table)
     bigger.run(workers=0, progress=False)
