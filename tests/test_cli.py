@@ -136,7 +136,8 @@ def test_prepare_then_probe_reproduces_the_sweep_row(tmp_path, capsys):
 
 def test_prepare_then_probe_quick_reproduces_the_quick_sweep_row(tmp_path, capsys):
     """The quick study caps the probe's relaxations at a tenth of the steps: ``probe --quick``
-    takes those settings, so it gives the quick table's numbers, and the full ones do not."""
+    takes those settings, as does a probe without ``--study`` (``prepare --quick`` recorded
+    them in the checkpoint), so both give the quick table's numbers; the full ones do not."""
     from test_sweep import TINY
 
     # TINY's phases, ten times longer, so that the quick version prepares what TINY does
@@ -153,14 +154,15 @@ def test_prepare_then_probe_quick_reproduces_the_quick_sweep_row(tmp_path, capsy
     state = out / "prepare" / row["sample"] / "state1.npz"
     columns = ("relaxation_steps", "bulk_modulus", "shear_modulus")
     probed = {}
-    for option in (["--quick"], []):
-        table = tmp_path / f"probe{len(option)}.csv"
-        assert main(["probe", str(state), "--study", str(study), *option, "--out",
-                     str(table)]) == 0
-        probed[bool(option)] = pl.read_csv(table).row(0, named=True)
-    for col in columns:
-        assert probed[True][col] == pytest.approx(row[col], rel=1e-12), col
-    assert any(probed[False][col] != pytest.approx(row[col], rel=1e-12) for col in columns)
+    for name, options in (("quick", ["--study", str(study), "--quick"]), ("recorded", []),
+                          ("full", ["--study", str(study)])):
+        table = tmp_path / f"probe_{name}.csv"
+        assert main(["probe", str(state), *options, "--out", str(table)]) == 0
+        probed[name] = pl.read_csv(table).row(0, named=True)
+    for name in ("quick", "recorded"):
+        for col in columns:
+            assert probed[name][col] == pytest.approx(row[col], rel=1e-12), (name, col)
+    assert any(probed["full"][col] != pytest.approx(row[col], rel=1e-12) for col in columns)
     capsys.readouterr()
     assert main(["probe", str(state), "--quick"]) == 2
     assert "--quick: takes the [quick] settings of a study; give --study too" in \

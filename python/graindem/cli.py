@@ -13,7 +13,8 @@ stored as soon as it is done, so the same command after an interruption continue
 stopped; the table goes to ``DIR/table.parquet`` and ``DIR/table.csv``. ``prepare`` runs the
 preparation (§5.3.1) of one sample of a study — the first value of each axis unless chosen —
 and writes its time series and a checkpoint of each probed state; ``probe`` measures B and G of
-such a checkpoint (§5.3.2) with the study's probe settings. ``plot`` draws a thesis figure
+such a checkpoint (§5.3.2) with the probe settings ``prepare`` recorded in it (those of the
+study, or of its quick version) or those of ``--study``. ``plot`` draws a thesis figure
 (:mod:`graindem.plots`) or one column of a table against another. ``info`` prints the version,
 the threads, the material presets and the limits of this machine.
 
@@ -34,7 +35,7 @@ from pathlib import Path
 
 import polars as pl
 
-from graindem.studies.config import PRESETS, Study
+from graindem.studies.config import PRESETS, Probe, Study
 from graindem.studies.samples import Sample, samples
 from graindem.studies.sweep import Sweep, SweepError, SweepInterrupted, function_name
 
@@ -123,7 +124,8 @@ def _prepare(args: argparse.Namespace) -> int:
         path = out / f"state{k}.npz"
         save_checkpoint(sim, path, metadata={
             "study": study.name, "sample": sample.key, **sample.parameters(),
-            f"target_{sample.state_variable}": target, **extra})
+            f"target_{sample.state_variable}": target, **extra,
+            "probe": study.to_dict()["probe"]})
         m = measure(sim)
         print(f"{path}: ν = {m.volume_fraction:.4f}, P = {m.pressure:.4g} Pa, "
               f"C = {m.coordination:.3f}")
@@ -131,18 +133,29 @@ def _prepare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _probe(args: argparse.Namespace) -> int:
-    from graindem.io.checkpoint import load_checkpoint
-    from graindem.studies.config import Probe
-    from graindem.studies.elastic import probe_state
+def _probe_settings(args: argparse.Namespace) -> Probe:
+    """The [probe] settings of ``--study`` (its quick version with ``--quick``), else those
+    ``prepare`` recorded in the checkpoint, else the defaults."""
+    from graindem.io.checkpoint import read_checkpoint
 
     if args.study:
         study = Study.load(args.study)
-        settings = (study.with_quick() if args.quick else study).probe
-    elif args.quick:
+        return (study.with_quick() if args.quick else study).probe
+    if args.quick:
         raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
-    else:
-        settings = Probe()
+    recorded = (read_checkpoint(args.checkpoint).metadata or {}).get("probe")
+    if isinstance(recorded, dict):
+        print(f"{args.checkpoint}: probe settings of the study that prepared it",
+              file=sys.stderr)
+        return Probe(**recorded)
+    return Probe()
+
+
+def _probe(args: argparse.Namespace) -> int:
+    from graindem.io.checkpoint import load_checkpoint
+    from graindem.studies.elastic import probe_state
+
+    settings = _probe_settings(args)
     if args.amplitude is not None:
         settings = dataclasses.replace(settings, amplitude=args.amplitude)
     sim = load_checkpoint(args.checkpoint)
@@ -294,7 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("probe", help="bulk and shear moduli of a checkpointed state",
                        description="Probe a checkpoint written by `graindem prepare` (§5.3.2).")
     p.add_argument("checkpoint", metavar="CHECKPOINT.npz")
-    p.add_argument("--study", metavar="FILE.toml", help="take the [probe] settings from here")
+    p.add_argument("--study", metavar="FILE.toml",
+                   help="take the [probe] settings from here (default: those `prepare` "
+                        "recorded in the checkpoint, else the defaults)")
     p.add_argument("--quick", action="store_true",
                    help="the probe settings of the study's small version (with --study), as "
                         "`study --quick` and `prepare --quick` use")
