@@ -355,8 +355,21 @@ def test_curves_without_the_columns_draws_and_fits_every_row_as_before():
     ({"coordination_nonrattler": 5.94, "friction": 0.0, "particles": 256}, False),
 ])
 def test_valid_measurements_rule(row, valid):
-    table = pl.DataFrame([row] * 3)
+    """Probed states (a table with ``relaxed``) are judged by every column present."""
+    table = pl.DataFrame([{"relaxed": True, **row}] * 3)
     assert plots.valid_measurements(table).to_list() == [valid] * 3
+
+
+def test_a_preparation_series_is_data_not_measurements():
+    """Without ``relaxed`` or ``response_converged`` the table is not one of probed states: a
+    gas at P = 0 with no contacts, in a preparation's time series, is drawn as every row."""
+    series = pl.DataFrame({"time": [0.0, 1.0, 2.0], "pressure": [0.0, 0.0, 5.0],
+                           "contact_count": [0, 0, 40], "coordination_nonrattler": [0.0] * 3})
+    assert plots.valid_measurements(series).to_list() == [True] * 3
+    fig = Figure()
+    ax = fig.add_subplot()
+    plots.curves(ax, series, "time", "pressure")
+    assert not any(line.get_label() == plots.EXCLUDED_LABEL for line in ax.get_lines())
 
 
 def test_fig_5_6_fits_and_draws_the_unrelaxed_row_apart():

@@ -25,11 +25,12 @@ them (``volume_fraction`` → ``nu``, ``pressure`` → ``P``, ``bulk_modulus`` �
 values are null or NaN (a mode not probed, a non-dimensional modulus without a stiffness
 scale) are left out; on logarithmic axes so are values ≤ 0 (states below jamming).
 
-**Valid measurements.** A row is a measurement of a static, jammed state only if its
+**Valid measurements.** In a table of probed states (one with ``relaxed`` or
+``response_converged``) a row is a measurement of a static, jammed state only if its
 relaxation converged, its linear response (if any) converged and the state is jammed
 (:func:`valid_measurements`, from whichever of the columns ``relaxed``,
 ``response_converged``, ``P``, ``contact_count``, ``C``, ``coordination_nonrattler`` the table
-has). Every figure and :func:`curves` draw the other rows as grey crosses, with one legend entry
+has); a preparation's time series is drawn whole. Every figure and :func:`curves` draw the other rows as grey crosses, with one legend entry
 'not relaxed, not converged or unjammed (excluded from fits)', and leave them out of every fit
 and of every line through points: their moduli are those of a state still moving or of a
 network that carries no load, and would bias the fits unseen.
@@ -215,11 +216,16 @@ def valid_measurements(table: pl.DataFrame) -> pl.Series:
       (``mu`` = 0), else 4, the least any friction allows — less 12/N where ``particles`` gives
       N (finite packings jam slightly below the isostatic count).
 
-    Absent columns, and null values, carry no information: such rows count as valid."""
+    Only tables of probed states are judged, those with a ``relaxed`` or ``response_converged``
+    column: in a preparation's time series (``series.parquet``) a state below jamming is
+    data, not a failed measurement. Absent columns, and null values, carry no information:
+    such rows count as valid."""
     t = thesis_columns(table)
     flags = [pl.col(c).cast(pl.Boolean) for c in ("relaxed", "response_converged")
              if c in t.columns]
-    valid = pl.all_horizontal(pl.lit(True), *flags, *_jammed(t)).fill_null(True)
+    if not flags:
+        return pl.Series("valid", [True] * t.height, dtype=pl.Boolean)
+    valid = pl.all_horizontal(*flags, *_jammed(t)).fill_null(True)
     return t.with_columns(valid.alias("valid"))["valid"]
 
 
