@@ -30,10 +30,11 @@ scale) are left out; on logarithmic axes so are values ≤ 0 (states below jammi
 relaxation converged, its linear response (if any) converged and the state is jammed
 (:func:`valid_measurements`, from whichever of the columns ``relaxed``,
 ``response_converged``, ``P``, ``contact_count``, ``C``, ``coordination_nonrattler`` the table
-has); a preparation's time series is drawn whole. Every figure and :func:`curves` draw the other rows as grey crosses, with one legend entry
-'not relaxed, not converged or unjammed (excluded from fits)', and leave them out of every fit
-and of every line through points: their moduli are those of a state still moving or of a
-network that carries no load, and would bias the fits unseen.
+has); a preparation's time series is drawn whole. Every figure and :func:`curves` draw the
+other rows as grey crosses, with one legend entry 'not relaxed, not converged or unjammed
+(excluded from fits)', and leave them out of every fit and of every line through points: their
+moduli are those of a state still moving or of a network that carries no load, and would bias
+the fits unseen.
 
 **Power laws.** On log–log axes of modulus against pressure, each curve gets the fit
 y = a (P/P_ref)^b of :func:`graindem.fits.power_law_fit` (P_ref the geometric mean of the
