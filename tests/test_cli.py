@@ -167,6 +167,16 @@ def test_prepare_then_probe_quick_reproduces_the_quick_sweep_row(tmp_path, capsy
     assert main(["probe", str(state), "--quick"]) == 2
     assert "--quick: takes the [quick] settings of a study; give --study too" in \
         capsys.readouterr().err
+    # settings another version recorded are refused by name, not with a traceback
+    from graindem.io.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+
+    metadata = read_checkpoint(state).metadata
+    foreign = tmp_path / "foreign.npz"
+    save_checkpoint(load_checkpoint(state), foreign,
+                    metadata={**metadata, "probe": {**metadata["probe"], "bogus": 1}})
+    assert main(["probe", str(foreign)]) == 2
+    assert f"CHECKPOINT: the probe settings recorded in {foreign} are not this version's" in \
+        capsys.readouterr().err
 
 
 def test_plot_draws_a_thesis_figure_from_a_sweep_table(tmp_path):

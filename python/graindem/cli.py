@@ -144,11 +144,15 @@ def _probe_settings(args: argparse.Namespace) -> Probe:
     if args.quick:
         raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
     recorded = (read_checkpoint(args.checkpoint).metadata or {}).get("probe")
-    if isinstance(recorded, dict):
-        print(f"{args.checkpoint}: probe settings of the study that prepared it",
-              file=sys.stderr)
-        return Probe(**recorded)
-    return Probe()
+    if not isinstance(recorded, dict):
+        return Probe()
+    try:
+        settings = Probe(**recorded)
+    except (TypeError, ValueError) as e:  # written by another version of graindem
+        raise ValueError(f"CHECKPOINT: the probe settings recorded in {args.checkpoint} are not "
+                         f"this version's ({e}); give --study") from None
+    print(f"{args.checkpoint}: probe settings of the study that prepared it", file=sys.stderr)
+    return settings
 
 
 def _probe(args: argparse.Namespace) -> int:
