@@ -505,6 +505,44 @@ volume_fraction = [0.72, 0.71]
 """
 
 
+def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkeypatch):
+    """Ctrl-C while the first sample probes its second state: the rerun neither prepares that
+    sample again nor probes its first state again, and the table is an uninterrupted run's,
+    bit for bit (the kept states are exact checkpoints)."""
+    from graindem.studies import SweepInterrupted, elastic
+
+    study = Study.from_toml(TINY)  # two samples of two states
+    reference = Sweep(study, tmp_path / "reference").run(workers=0, progress=False).table
+    probe, prepare = elastic.probe_state, elastic.run_preparation
+    probes: list[int] = []
+    preparations: list[int] = []
+
+    def probe_until_interrupted(settings, state):
+        probes.append(1)
+        if len(probes) == 2:
+            raise KeyboardInterrupt
+        return probe(settings, state)
+
+    monkeypatch.setattr(elastic, "probe_state", probe_until_interrupted)
+    sweep = Sweep(study, tmp_path / "out")
+    with pytest.raises(SweepInterrupted):
+        sweep.run(workers=0, progress=False)
+    work = sweep.work_path(sweep.samples[0])
+    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "state0.npz",
+                                                      "state1.npz", "states.json"]
+
+    def counted(calls, fn):
+        return lambda *a, **k: (calls.append(1), fn(*a, **k))[1]
+
+    probes.clear()
+    monkeypatch.setattr(elastic, "probe_state", counted(probes, probe))
+    monkeypatch.setattr(elastic, "run_preparation", counted(preparations, prepare))
+    resumed = sweep.run(workers=0, progress=False)
+    assert (len(preparations), len(probes)) == (1, 3)  # the second sample's, and the 3 left
+    assert resumed.table.equals(reference)
+    assert not any(work.parent.iterdir())  # each stored sample's work folder is gone
+
+
 def test_builtin_sweep_probes_each_state_and_ignores_worker_count(tmp_path):
     study = Study.from_toml(TINY)
     serial = Sweep(study, tmp_path / "serial").run(workers=0, progress=False)

@@ -34,6 +34,8 @@ The simulation carries no tangential law when every material is frictionless (th
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import polars as pl
 
@@ -47,6 +49,7 @@ from graindem.protocols.prepare import Preparation, prepare
 from graindem.protocols.probe import probe, stiffness_scale
 from graindem.protocols.target_pressure import reach_pressure
 from graindem.simulation import Simulation
+from graindem.studies import progress
 from graindem.studies.config import Probe
 from graindem.studies.samples import Sample
 
@@ -185,8 +188,14 @@ def states_to_probe(sample: Sample) -> tuple[Preparation, list[tuple[float, dict
 def prepare_and_probe(sample: Sample) -> pl.DataFrame:
     """The sample function of the package (steps 1–3): one row per probed state, in the
     study's order, with the target (``target_volume_fraction`` or ``target_pressure``), the
-    moduli and the measurement of the probed state."""
-    _, states = states_to_probe(sample)
-    return pl.DataFrame([{f"target_{sample.state_variable}": target, **extra,
-                          **probe_state(sample.probe, state)}
-                         for target, state, extra in states])
+    moduli and the measurement of the probed state. In a local sweep the prepared states and
+    each probed state's row are kept as they are done (:mod:`graindem.studies.progress`), and
+    a rerun of an interrupted sample starts from them."""
+    states = progress.states(lambda: states_to_probe(sample)[1])
+    return pl.DataFrame([progress.row(k, partial(_probed_row, sample, *state))
+                         for k, state in enumerate(states)])
+
+
+def _probed_row(sample: Sample, target: float, state: Simulation | dict, extra: dict) -> dict:
+    return {f"target_{sample.state_variable}": target, **extra,
+            **probe_state(sample.probe, state)}

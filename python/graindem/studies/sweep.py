@@ -25,10 +25,13 @@ same key and are computed once; each still gets its rows in the table. One sweep
 use an output folder (an exclusive lock on ``.lock`` guards it).
 
 An interrupted run (Ctrl-C, or SIGTERM from a batch system's time limit) stores every result
-that has arrived, stops its worker processes at once (the samples they were computing are
-lost; no finished one is), writes the table of what is stored and raises
-:class:`SweepInterrupted`. Workers ignore Ctrl-C, which the terminal sends to the whole process
-group, and end themselves when the process that started them dies.
+that has arrived, stops its worker processes at once, writes the table of what is stored and
+raises :class:`SweepInterrupted`. The samples the workers were computing are not lost either:
+a sample computed locally keeps its finished steps in ``partial/<function>/<key>/`` until it
+is stored (:mod:`graindem.studies.progress`: the built-in function keeps its prepared states
+and each probed state's row), and the rerun goes on from there. Workers ignore Ctrl-C, which
+the terminal sends to the whole process group, and end themselves when the process that started
+them dies.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import json
 import multiprocessing
 import os
 import pickle
+import shutil
 import signal
 import threading
 import time
@@ -52,6 +56,7 @@ from tqdm.auto import tqdm
 
 from graindem.io.atomic import remove_stale_temporaries, write_atomic, write_text_atomic
 from graindem.limits import check_fits
+from graindem.studies import progress
 from graindem.studies.config import Study
 from graindem.studies.samples import Sample, samples
 
@@ -142,6 +147,10 @@ class Sweep:
     def result_path(self, sample: Sample) -> Path:
         return self.results_dir / f"{sample.key}.parquet"
 
+    def work_path(self, sample: Sample) -> Path:
+        """Where a sample computed locally keeps its finished steps until it is stored."""
+        return self.out / "partial" / function_name(self.sample_function) / sample.key
+
     def finished(self) -> list[Sample]:
         """Samples whose result file exists (a file exists only once complete)."""
         return [s for s in self.samples if self.result_path(s).exists()]
@@ -173,6 +182,7 @@ class Sweep:
 
     def _store(self, sample: Sample, frame: pl.DataFrame) -> None:
         write_atomic(self.result_path(sample), frame.write_parquet)
+        shutil.rmtree(self.work_path(sample), ignore_errors=True)
 
     def _tabulate(self, computed: int, reused: int, failed: dict[str, str]) -> SweepResult:
         """The table of the stored samples, written to ``table.parquet`` and ``table.csv``,
@@ -269,7 +279,7 @@ class Sweep:
         fn = self.sample_function
         if workers == 0 or not todo:
             for s in todo:
-                yield s, compute(fn, s)
+                yield s, compute(fn, s, self.work_path(s))
             return
         try:
             pickle.dumps(fn)
@@ -283,7 +293,7 @@ class Sweep:
                                    initargs=(threads, os.getpid()))
         futures: dict[Future, Sample] = {}
         try:
-            futures = {pool.submit(compute, fn, s): s for s in todo}
+            futures = {pool.submit(compute, fn, s, self.work_path(s)): s for s in todo}
             pending = set(futures)
             while pending:
                 # Woken every _WAKE s: a signal is handled only once this thread runs again.
@@ -398,12 +408,15 @@ def _exit_with(parent: int) -> None:
     os._exit(1)
 
 
-def compute(fn: SampleFunction, sample: Sample) -> tuple[pl.DataFrame | None, str | None]:
-    """Runs ``fn(sample)`` and checks its result: (frame, None), or (None, message) when it
-    raised or returned something unusable. Errors travel back as text: an exception class of
-    the engine need not be importable where the result is read."""
+def compute(fn: SampleFunction, sample: Sample, work: Path | None = None
+            ) -> tuple[pl.DataFrame | None, str | None]:
+    """Runs ``fn(sample)``, keeping its finished steps in ``work``
+    (:mod:`graindem.studies.progress`), and checks its result: (frame, None), or
+    (None, message) when it raised or returned something unusable. Errors travel back as text:
+    an exception class of the engine need not be importable where the result is read."""
     try:
-        frame = fn(sample)
+        with progress.kept_in(work):
+            frame = fn(sample)
     except Exception as e:  # a failed sample must not stop the others
         return None, _message(e)
     name = function_name(fn)

@@ -1,0 +1,87 @@
+"""A sample's finished steps, kept on disk while it runs, so that an interrupted sample resumes
+where it stopped instead of from its start.
+
+A sample of a large study takes hours (N = 9261 and nine probed states: about an hour on two
+cores), and the sweep stores a sample only once it is whole. While a sample runs in a local
+sweep, the built-in sample function keeps in the sample's work folder
+(``<out>/partial/<function>/<key>/``):
+
+- ``state<k>.npz``: each state to probe, an exact checkpoint (:mod:`graindem.io.checkpoint`),
+  with its target and the columns it adds to the row in the metadata, and ``states.json``
+  (their count) once all are written: the preparation is done;
+- ``row<k>.parquet``: each probed state's row.
+
+A rerun after Ctrl-C, a killed job or a lost worker finds them and runs only the rest; since
+the checkpoints are exact and every step deterministic, the sample's table is the one an
+uninterrupted run gives, bit for bit. The sweep deletes the folder once the sample is stored.
+Every file is written atomically, so a file under its final name is whole. On a Dask cluster,
+whose workers need not share a file system, samples keep no work folder.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+from pathlib import Path
+
+import polars as pl
+
+from graindem.io.atomic import write_atomic, write_text_atomic
+from graindem.io.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from graindem.protocols.base import restore
+
+_FOLDER: ContextVar[Path | None] = ContextVar("graindem_sample_work_folder", default=None)
+
+State = tuple[float, dict, dict]
+"""(target, the state as a snapshot or Simulation, the columns it adds to the row)."""
+
+
+@contextmanager
+def kept_in(folder: Path | None) -> Iterator[None]:
+    """Within the block, the running sample keeps its finished steps in ``folder`` (None:
+    nowhere)."""
+    token = _FOLDER.set(folder)
+    try:
+        yield
+    finally:
+        _FOLDER.reset(token)
+
+
+def states(make: Callable[[], list[State]]) -> list[State]:
+    """The states to probe: read back from the work folder if the preparation finished there
+    before, else ``make()``, then kept."""
+    folder = _FOLDER.get()
+    if folder is None:
+        return make()
+    done = folder / "states.json"
+    if done.exists():
+        count = json.loads(done.read_text())["states"]
+        return [_read_state(folder / f"state{k}.npz") for k in range(count)]
+    made = make()
+    for k, (target, state, extra) in enumerate(made):
+        sim = restore(state) if isinstance(state, dict) else state
+        save_checkpoint(sim, folder / f"state{k}.npz",
+                        metadata={"target": target, "extra": extra})
+    write_text_atomic(done, json.dumps({"states": len(made)}) + "\n")
+    return made
+
+
+def row(k: int, probe: Callable[[], dict]) -> dict:
+    """The row of state ``k``: read back from the work folder if it was probed there before,
+    else ``probe()``, then kept."""
+    folder = _FOLDER.get()
+    if folder is None:
+        return probe()
+    path = folder / f"row{k}.parquet"
+    if path.exists():
+        return pl.read_parquet(path).row(0, named=True)
+    made = probe()
+    write_atomic(path, pl.DataFrame([made]).write_parquet)
+    return made
+
+
+def _read_state(path: Path) -> State:
+    metadata = read_checkpoint(path).metadata
+    return metadata["target"], load_checkpoint(path), metadata["extra"]
