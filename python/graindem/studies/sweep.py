@@ -17,7 +17,7 @@ them), written to ``table.parquet`` and ``table.csv``, beside the study they com
 pure function of its parameters and the order is fixed, the table does not depend on the number
 of workers, on the order in which samples finish, or on where they ran: local worker processes
 (``concurrent.futures.ProcessPoolExecutor``, spawn context) by default, or a Dask cluster given
-its scheduler address. Results travel back to this process, which alone writes files, so a
+its scheduler address. Results travel back to this process, which alone stores them, so a
 cluster's workers need no shared file system.
 
 Samples that differ only in their labels — a rubber's stiffness at rubber fraction 0 — have the
