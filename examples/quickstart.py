@@ -35,7 +35,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from graindem import plots
-from graindem.studies import Study, Sweep
+from graindem.studies import Study, Sweep, SweepInterrupted
 
 DEFAULT_OUT = Path("out") / "quickstart"
 COLUMNS = ("friction", "volume_fraction", "pressure_star", "coordination", "fabric_trace",
@@ -108,7 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes (default one per core; 0: in this process)")
     args = parser.parse_args(argv)
-    r = run_quickstart(args.out, workers=args.workers)
+    try:
+        r = run_quickstart(args.out, workers=args.workers)
+    except SweepInterrupted as e:  # Ctrl-C or SIGTERM: what is done is kept
+        print(f"\n{e} ({e.result.table_path})", file=sys.stderr)
+        return 130
     with pl.Config(tbl_rows=-1, tbl_cols=-1, tbl_width_chars=160, float_precision=4):
         print(r.table.select(COLUMNS).sort("friction", "volume_fraction"))
     print(f"table: {r.table_path}, {r.csv_path}\nfigure: {r.figure_path}")

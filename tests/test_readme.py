@@ -46,3 +46,19 @@ def test_quickstart_default_study_matches_its_docstring():
     assert s.sweep.friction == (0.0, 0.5)
     assert s.sweep.volume_fraction == (0.80, 0.74, 0.68)
     assert s.prepare.branch == (0.6, 0.82)
+
+
+def test_an_interrupted_quickstart_says_what_is_kept_and_exits_130(monkeypatch, capsys):
+    from graindem.studies import SweepInterrupted, SweepResult
+
+    qs = _quickstart()
+    stored = SweepResult(table=pl.DataFrame(), computed=1, reused=0,
+                         table_path=Path("out/table.parquet"))
+
+    def interrupted(*args, **kwargs):
+        raise SweepInterrupted(stored, total=2)
+
+    monkeypatch.setattr(qs, "run_quickstart", interrupted)
+    assert qs.main(["--out", "out"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted: 1 of 2 samples stored" in err and "Traceback" not in err
