@@ -543,6 +543,33 @@ def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkey
     assert not any(work.parent.iterdir())  # each stored sample's work folder is gone
 
 
+def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch):
+    """A kept state or row damaged after it was written (a disk error, a hand edit) costs its
+    recomputation, never the sample: the table is still the uninterrupted one."""
+    from graindem.studies import SweepInterrupted, elastic
+
+    study = Study.from_toml(TINY)
+    reference = Sweep(study, tmp_path / "reference").run(workers=0, progress=False).table
+    probe = elastic.probe_state
+    probes: list[int] = []
+
+    def probe_until_interrupted(settings, state):
+        probes.append(1)
+        if len(probes) == 3:
+            raise KeyboardInterrupt
+        return probe(settings, state)
+
+    monkeypatch.setattr(elastic, "probe_state", probe_until_interrupted)
+    sweep = Sweep(study, tmp_path / "out")
+    with pytest.raises(SweepInterrupted):
+        sweep.run(workers=0, progress=False)
+    work = sweep.work_path(sweep.samples[1])
+    (work / "row0.parquet").write_bytes(b"not parquet")
+    (work / "state1.npz").write_bytes(b"not a checkpoint")
+    monkeypatch.setattr(elastic, "probe_state", probe)
+    assert sweep.run(workers=0, progress=False).table.equals(reference)
+
+
 def test_builtin_sweep_probes_each_state_and_ignores_worker_count(tmp_path):
     study = Study.from_toml(TINY)
     serial = Sweep(study, tmp_path / "serial").run(workers=0, progress=False)

@@ -14,8 +14,9 @@ sweep, the built-in sample function keeps in the sample's work folder
 A rerun after Ctrl-C, a killed job or a lost worker finds them and runs only the rest; since
 the checkpoints are exact and every step deterministic, the sample's table is the one an
 uninterrupted run gives, bit for bit. The sweep deletes the folder once the sample is stored.
-Every file is written atomically, so a file under its final name is whole. On a Dask cluster,
-whose workers need not share a file system, samples keep no work folder.
+Every file is written atomically, so a file under its final name is whole; one damaged later
+is computed again. On a Dask cluster, whose workers need not share a file system, samples keep
+no work folder.
 """
 
 from __future__ import annotations
@@ -55,16 +56,15 @@ def states(make: Callable[[], list[State]]) -> list[State]:
     folder = _FOLDER.get()
     if folder is None:
         return make()
-    done = folder / "states.json"
-    if done.exists():
-        count = json.loads(done.read_text())["states"]
-        return [_read_state(folder / f"state{k}.npz") for k in range(count)]
+    kept = _kept_states(folder)
+    if kept is not None:
+        return kept
     made = make()
     for k, (target, state, extra) in enumerate(made):
         sim = restore(state) if isinstance(state, dict) else state
         save_checkpoint(sim, folder / f"state{k}.npz",
                         metadata={"target": target, "extra": extra})
-    write_text_atomic(done, json.dumps({"states": len(made)}) + "\n")
+    write_text_atomic(folder / "states.json", json.dumps({"states": len(made)}) + "\n")
     return made
 
 
@@ -76,10 +76,24 @@ def row(k: int, probe: Callable[[], dict]) -> dict:
         return probe()
     path = folder / f"row{k}.parquet"
     if path.exists():
-        return pl.read_parquet(path).row(0, named=True)
+        try:
+            return pl.read_parquet(path).row(0, named=True)
+        except (OSError, pl.exceptions.PolarsError):
+            pass  # damaged since it was written whole: probed again
     made = probe()
     write_atomic(path, pl.DataFrame([made]).write_parquet)
     return made
+
+
+def _kept_states(folder: Path) -> list[State] | None:
+    """The states a finished preparation left in ``folder``, or None: none finished, or a file
+    damaged since it was written whole (then the preparation runs again; keeping work must
+    never make a sample fail)."""
+    try:
+        count = json.loads((folder / "states.json").read_text())["states"]
+        return [_read_state(folder / f"state{k}.npz") for k in range(count)]
+    except (OSError, ValueError, KeyError, TypeError):  # CheckpointError is a ValueError
+        return None
 
 
 def _read_state(path: Path) -> State:
