@@ -505,47 +505,10 @@ volume_fraction = [0.72, 0.71]
 """
 
 
-def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkeypatch):
-    """Ctrl-C while the first sample probes its second state: the rerun neither prepares that
-    sample again nor probes its first state again, and the table is an uninterrupted run's,
-    bit for bit (the kept states are exact checkpoints)."""
-    from graindem.studies import SweepInterrupted, elastic
-
-    study = Study.from_toml(TINY)  # two samples of two states
-    reference = Sweep(study, tmp_path / "reference").run(workers=0, progress=False).table
-    probe, prepare = elastic.probe_state, elastic.run_preparation
-    probes: list[int] = []
-    preparations: list[int] = []
-
-    def probe_until_interrupted(settings, state):
-        probes.append(1)
-        if len(probes) == 2:
-            raise KeyboardInterrupt
-        return probe(settings, state)
-
-    monkeypatch.setattr(elastic, "probe_state", probe_until_interrupted)
-    sweep = Sweep(study, tmp_path / "out")
-    with pytest.raises(SweepInterrupted):
-        sweep.run(workers=0, progress=False)
-    work = sweep.work_path(sweep.samples[0])
-    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "state0.npz",
-                                                      "state1.npz", "states.json"]
-
-    def counted(calls, fn):
-        return lambda *a, **k: (calls.append(1), fn(*a, **k))[1]
-
-    probes.clear()
-    monkeypatch.setattr(elastic, "probe_state", counted(probes, probe))
-    monkeypatch.setattr(elastic, "run_preparation", counted(preparations, prepare))
-    resumed = sweep.run(workers=0, progress=False)
-    assert (len(preparations), len(probes)) == (1, 3)  # the second sample's, and the 3 left
-    assert resumed.table.equals(reference)
-    assert not any(work.parent.iterdir())  # each stored sample's work folder is gone
-
-
-def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch):
-    """A kept state or row damaged after it was written (a disk error, a hand edit) costs its
-    recomputation, never the sample: the table is still the uninterrupted one."""
+def _interrupted_at_probe(tmp_path, monkeypatch, k: int) -> tuple[Sweep, pl.DataFrame]:
+    """The TINY sweep (two samples of two states) run in this process and interrupted, as by
+    Ctrl-C, when the built-in function starts its ``k``-th probe; returns the sweep and the
+    table of an uninterrupted run. ``probe_state`` is the real one again afterwards."""
     from graindem.studies import SweepInterrupted, elastic
 
     study = Study.from_toml(TINY)
@@ -555,7 +518,7 @@ def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch
 
     def probe_until_interrupted(settings, state):
         probes.append(1)
-        if len(probes) == 3:
+        if len(probes) == k:
             raise KeyboardInterrupt
         return probe(settings, state)
 
@@ -563,10 +526,42 @@ def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch
     sweep = Sweep(study, tmp_path / "out")
     with pytest.raises(SweepInterrupted):
         sweep.run(workers=0, progress=False)
+    monkeypatch.setattr(elastic, "probe_state", probe)
+    return sweep, reference
+
+
+def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkeypatch):
+    """Ctrl-C while the first sample probes its second state: the rerun neither prepares that
+    sample again nor probes its first state again, and the table is an uninterrupted run's,
+    bit for bit (the kept states are exact checkpoints)."""
+    from graindem.studies import elastic
+
+    sweep, reference = _interrupted_at_probe(tmp_path, monkeypatch, 2)
+    work = sweep.work_path(sweep.samples[0])
+    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "state0.npz",
+                                                      "state1.npz", "states.json"]
+
+    def counted(calls, fn):
+        return lambda *a, **k: (calls.append(1), fn(*a, **k))[1]
+
+    probes: list[int] = []
+    preparations: list[int] = []
+    monkeypatch.setattr(elastic, "probe_state", counted(probes, elastic.probe_state))
+    monkeypatch.setattr(elastic, "run_preparation",
+                        counted(preparations, elastic.run_preparation))
+    resumed = sweep.run(workers=0, progress=False)
+    assert (len(preparations), len(probes)) == (1, 3)  # the second sample's, and the 3 left
+    assert resumed.table.equals(reference)
+    assert not any(work.parent.iterdir())  # each stored sample's work folder is gone
+
+
+def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch):
+    """A kept state or row damaged after it was written (a disk error, a hand edit) costs its
+    recomputation, never the sample: the table is still the uninterrupted one."""
+    sweep, reference = _interrupted_at_probe(tmp_path, monkeypatch, 3)
     work = sweep.work_path(sweep.samples[1])
     (work / "row0.parquet").write_bytes(b"not parquet")
     (work / "state1.npz").write_bytes(b"not a checkpoint")
-    monkeypatch.setattr(elastic, "probe_state", probe)
     assert sweep.run(workers=0, progress=False).table.equals(reference)
 
 
