@@ -133,17 +133,13 @@ def _prepare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _probe_settings(args: argparse.Namespace) -> Probe:
+def _probe_settings(args: argparse.Namespace, metadata: dict | None) -> Probe:
     """The [probe] settings of ``--study`` (its quick version with ``--quick``), else those
-    ``prepare`` recorded in the checkpoint, else the defaults."""
-    from graindem.io.checkpoint import read_checkpoint
-
+    ``prepare`` recorded in the checkpoint's ``metadata``, else the defaults."""
     if args.study:
         study = Study.load(args.study)
         return (study.with_quick() if args.quick else study).probe
-    if args.quick:
-        raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
-    recorded = (read_checkpoint(args.checkpoint).metadata or {}).get("probe")
+    recorded = (metadata or {}).get("probe")
     if not isinstance(recorded, dict):
         return Probe()
     try:
@@ -156,13 +152,16 @@ def _probe_settings(args: argparse.Namespace) -> Probe:
 
 
 def _probe(args: argparse.Namespace) -> int:
-    from graindem.io.checkpoint import load_checkpoint
+    from graindem.io.checkpoint import read_checkpoint
     from graindem.studies.elastic import probe_state
 
-    settings = _probe_settings(args)
+    if args.quick and not args.study:
+        raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
+    checkpoint = read_checkpoint(args.checkpoint)
+    settings = _probe_settings(args, checkpoint.metadata)
     if args.amplitude is not None:
         settings = dataclasses.replace(settings, amplitude=args.amplitude)
-    sim = load_checkpoint(args.checkpoint)
+    sim = checkpoint.simulation()
     row = {"checkpoint": str(args.checkpoint), **probe_state(settings, sim)}
     for name, value in row.items():
         print(f"{name}: {value}")

@@ -30,7 +30,7 @@ from pathlib import Path
 import polars as pl
 
 from graindem.io.atomic import write_atomic, write_text_atomic
-from graindem.io.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from graindem.io.checkpoint import read_checkpoint, save_checkpoint
 from graindem.protocols.base import restore
 
 _FOLDER: ContextVar[Path | None] = ContextVar("graindem_sample_work_folder", default=None)
@@ -97,5 +97,6 @@ def _kept_states(folder: Path) -> list[State] | None:
 
 
 def _read_state(path: Path) -> State:
-    metadata = read_checkpoint(path).metadata
-    return metadata["target"], load_checkpoint(path), metadata["extra"]
+    checkpoint = read_checkpoint(path)
+    metadata = checkpoint.metadata
+    return metadata["target"], checkpoint.simulation(), metadata["extra"]
