@@ -23,7 +23,7 @@ import polars as pl
 import pytest
 
 from graindem import Simulation
-from graindem.studies import Study, Sweep, SweepError
+from graindem.studies import Study, Sweep, SweepError, SweepProgress
 from graindem.studies.elastic import whole_counts
 from graindem.studies.samples import Sample
 
@@ -563,6 +563,41 @@ def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch
     (work / "row0.parquet").write_bytes(b"not parquet")
     (work / "state1.npz").write_bytes(b"not a checkpoint")
     assert sweep.run(workers=0, progress=False).table.equals(reference)
+
+
+def test_progress_counts_each_preparation_and_probed_state_kept_or_stored(tmp_path,
+                                                                            monkeypatch):
+    """TINY has two samples of two states: 2 × (1 + 2) stages. Interrupted at its third probe
+    (the second sample's first), the first sample is stored and the second has its preparation
+    kept; a temporary file of a write in progress counts for nothing."""
+    sweep, _ = _interrupted_at_probe(tmp_path, monkeypatch, 3)
+    assert sweep.progress() == SweepProgress(stages_done=4, stages=6, samples_stored=1,
+                                             samples=2)
+    work = sweep.work_path(sweep.samples[1])
+    (work / ".row0.parquet.123.0a1b2c3d.tmp").write_bytes(b"")
+    assert sweep.progress().stages_done == 4
+    sweep.run(workers=0, progress=False)
+    assert sweep.progress() == SweepProgress(6, 6, 2, 2)
+
+
+def test_progress_bar_moves_within_a_sample_and_ends_full(tmp_path, monkeypatch, capsys):
+    """The bar reads the work folder while the sample runs in this process: it shows the
+    first preparation done (1/6) before any sample is stored, and ends at 6/6."""
+    from graindem.studies import elastic
+    from graindem.studies import sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "_REFRESH", 0.01)
+    probe = elastic.probe_state
+
+    def slow_probe(settings, state):
+        time.sleep(0.3)  # longer than tqdm's shortest interval between two drawings (0.1 s)
+        return probe(settings, state)
+
+    monkeypatch.setattr(elastic, "probe_state", slow_probe)
+    Sweep(Study.from_toml(TINY), tmp_path / "out").run(workers=0, progress=True)
+    bars = capsys.readouterr().err
+    assert "1/6 [" in bars and "0/2 samples" in bars
+    assert "6/6 [" in bars.split("\r")[-1] and "2/2 samples" in bars.split("\r")[-1]
 
 
 def test_builtin_sweep_probes_each_state_and_ignores_worker_count(tmp_path):

@@ -10,7 +10,13 @@
 
 from graindem.studies.config import PRESETS, ConfigError, Study, quick
 from graindem.studies.samples import Sample, samples
-from graindem.studies.sweep import Sweep, SweepError, SweepInterrupted, SweepResult
+from graindem.studies.sweep import (
+    Sweep,
+    SweepError,
+    SweepInterrupted,
+    SweepProgress,
+    SweepResult,
+)
 
 __all__ = [
     "PRESETS",
@@ -20,6 +26,7 @@ __all__ = [
     "Sweep",
     "SweepError",
     "SweepInterrupted",
+    "SweepProgress",
     "SweepResult",
     "quick",
     "samples",

@@ -17,11 +17,15 @@ uninterrupted run gives, bit for bit. The sweep deletes the folder once the samp
 Every file is written atomically, so a file under its final name is whole; one damaged later
 is computed again. On a Dask cluster, whose workers need not share a file system, samples keep
 no work folder.
+
+The same files tell the sweep's progress bar how far each running sample has got
+(:func:`stages_kept`): a sample has one stage for its preparation and one for each probed state.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -83,6 +87,19 @@ def row(k: int, probe: Callable[[], dict]) -> dict:
     made = probe()
     write_atomic(path, pl.DataFrame([made]).write_parquet)
     return made
+
+
+def stages_kept(folder: Path) -> int:
+    """How many stages of its sample ``folder`` keeps: 1 for the preparation once
+    ``states.json`` is written, plus 1 for each probed state's row. A temporary file of a write
+    in progress has a name of its own (``.row0.parquet.<pid>.<random>.tmp``) and counts for
+    nothing; a missing folder keeps none."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    rows = sum(n.startswith("row") and n.endswith(".parquet") for n in names)
+    return rows + ("states.json" in names)
 
 
 def _kept_states(folder: Path) -> list[State] | None:

@@ -20,6 +20,10 @@ of workers, on the order in which samples finish, or on where they ran: local wo
 its scheduler address. Results travel back to this process, which alone stores them, so a
 cluster's workers need no shared file system.
 
+While it runs, a progress bar counts stages: each sample's preparation and each of its probed
+states, read from the kept work of the samples in progress (:meth:`Sweep.progress`, which
+another process may call as well, on a batch job's output folder say).
+
 Samples that differ only in their labels — a rubber's stiffness at rubber fraction 0 — have the
 same key and are computed once; each still gets its rows in the table. One sweep at a time may
 use an output folder (an exclusive lock on ``.lock`` guards it).
@@ -110,6 +114,16 @@ class SweepResult:
     csv_path: Path | None = None
 
 
+@dataclass(frozen=True)
+class SweepProgress:
+    """What :meth:`Sweep.progress` counts."""
+
+    stages_done: int
+    stages: int
+    samples_stored: int
+    samples: int
+
+
 def function_name(fn: Callable) -> str:
     """``module.qualname`` of a sample function: the folder its results go to."""
     return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__name__)}"
@@ -158,11 +172,29 @@ class Sweep:
     def pending(self) -> list[Sample]:
         """Samples still to compute, one per key: samples that differ only in labels (the
         rubber's stiffness at rubber fraction 0, say) are the same computation."""
-        todo: dict[str, Sample] = {}
+        return [s for s in self.unique() if not self.result_path(s).exists()]
+
+    def progress(self) -> SweepProgress:
+        """How far the study has got, read from the output folder: a sample has one stage for
+        its preparation and one for each probed state; a stored sample has done all of them,
+        one in progress those its work folder keeps
+        (:func:`graindem.studies.progress.stages_kept`: the built-in function's, run locally).
+        Samples that are the same computation count once. Another process may ask while a
+        sweep runs: every file is written atomically."""
+        count = SweepProgress(0, 0, 0, 0)
+        for s in self.unique():
+            stages, stored = 1 + len(s.states), self.result_path(s).exists()
+            done = stages if stored else min(progress.stages_kept(self.work_path(s)), stages)
+            count = SweepProgress(count.stages_done + done, count.stages + stages,
+                             count.samples_stored + stored, count.samples + 1)
+        return count
+
+    def unique(self) -> list[Sample]:
+        """The samples, one per key (the first of each)."""
+        first: dict[str, Sample] = {}
         for s in self.samples:
-            if s.key not in todo and not self.result_path(s).exists():
-                todo[s.key] = s
-        return list(todo.values())
+            first.setdefault(s.key, s)
+        return list(first.values())
 
     def table(self) -> pl.DataFrame:
         """The finished samples' rows with their parameters in front, in parameter order."""
@@ -207,7 +239,8 @@ class Sweep:
             workers: local worker processes (default: one per core, at most one per pending
                 sample); 0 computes in this process. Ignored with ``scheduler``.
             scheduler: address of a Dask scheduler (``'tcp://host:8786'``) to compute on.
-            progress: show a progress bar (tqdm, on stderr).
+            progress: show a progress bar (tqdm, on stderr), counted in stages as
+                :meth:`progress` counts them.
 
         Returns:
             the table and the counts of computations: ``computed`` now, ``reused`` from
@@ -230,13 +263,12 @@ class Sweep:
             keys = {s.key for s in self.samples}
             reused = len(keys) - len(todo)
             failed: dict[str, str] = {}
-            bar = tqdm(total=len(keys), initial=reused, desc=self.study.name,
-                       unit="sample", disable=not progress, dynamic_ncols=True)
             outcomes = (self._dask(todo, scheduler) if scheduler is not None
                         else self._local(todo, workers))
             computed = 0
             try:
-                with bar, _terminate_as_interrupt(), contextlib.closing(outcomes):
+                with (_Bar(self, enabled=progress) as bar, _terminate_as_interrupt(),
+                      contextlib.closing(outcomes)):
                     for sample, (frame, error) in outcomes:
                         if error is None:
                             self._store(sample, frame)
@@ -245,7 +277,7 @@ class Sweep:
                             where = ", ".join(f"{k}={v}" for k, v in
                                               sample.parameters().items() if v is not None)
                             failed[sample.key] = f"({where}) {error}"
-                        bar.update(1)
+                        bar.refresh()
             except KeyboardInterrupt:
                 raise SweepInterrupted(self._tabulate(computed, reused, failed),
                                        len(keys)) from None
@@ -383,6 +415,50 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     for process in list(getattr(pool, "_processes", {}).values()):
         process.terminate()
 
+
+class _Bar:
+    """The progress bar of a run (tqdm, on stderr), in the stages of :meth:`Sweep.progress`,
+    with the samples stored so far after it. A thread reads the output folder every
+    :data:`_REFRESH` s, so that the bar moves while a sample runs, in a worker process or in
+    this one; :meth:`refresh` reads it at once (after each stored sample)."""
+
+    def __init__(self, sweep: Sweep, enabled: bool) -> None:
+        self._sweep = sweep
+        now = sweep.progress()
+        self._bar = tqdm(total=now.stages, initial=now.stages_done, desc=sweep.study.name,
+                         unit="stage", disable=not enabled, dynamic_ncols=True,
+                         postfix=f"{now.samples_stored}/{now.samples} samples")
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True) if enabled else None
+
+    def __enter__(self) -> _Bar:
+        if self._thread is not None:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self._bar.close()
+
+    def refresh(self) -> None:
+        if self._bar.disable:
+            return
+        now = self._sweep.progress()
+        with self._lock:
+            self._bar.set_postfix_str(f"{now.samples_stored}/{now.samples} samples",
+                                      refresh=False)
+            self._bar.update(now.stages_done - self._bar.n)
+
+    def _poll(self) -> None:
+        while not self._stop.wait(_REFRESH):
+            self.refresh()
+
+
+_REFRESH = 1.0
+"""Seconds between the progress bar's readings of the output folder."""
 
 _WAKE = 0.1
 """Seconds the sweep waits for results at a time (so that Ctrl-C and SIGTERM are handled at
