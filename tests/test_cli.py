@@ -49,6 +49,22 @@ def test_study_runs_then_resumes(study_file, tmp_path, capsys):
     assert "8 already stored" in captured.err
 
 
+def test_status_runs_nothing_and_counts_the_stages(study_file, tmp_path, capsys):
+    """8 samples of 4 states: 8 × (1 + 4) stages. The stand-in function keeps no work, so a
+    sample counts only once stored."""
+    out = tmp_path / "out"
+    argv = ["study", str(study_file), "--out", str(out), "--sample", STAND_IN]
+    assert main([*argv, "--status"]) == 0
+    assert capsys.readouterr().out.strip() == (
+        f"collisions: 0 of 40 stages done, 0 of 8 samples stored in {out}")
+    assert not out.exists()
+    assert main([*argv, "--quick", "--workers", "0", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main([*argv, "--quick", "--status"]) == 0  # the quick study's 2 × (1 + 2)
+    assert capsys.readouterr().out.strip() == (
+        f"collisions: 6 of 6 stages done, 2 of 2 samples stored in {out}")
+
+
 def test_quick_runs_the_small_version(study_file, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["study", str(study_file), "--quick", "--workers", "0", "--sample", STAND_IN,

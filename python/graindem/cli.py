@@ -1,6 +1,6 @@
 """The ``graindem`` command line.
 
-    graindem study FILE.toml [--quick] [--out DIR] [--workers N] [--scheduler ADDR]
+    graindem study FILE.toml [--quick] [--out DIR] [--workers N] [--scheduler ADDR] [--status]
     graindem prepare FILE.toml [--quick] [--out DIR] [--friction MU] [--rubber-fraction X]
                                [--rubber-stiffness NAME] [--seed S]
     graindem probe CHECKPOINT.npz [--study FILE.toml [--quick]] [--amplitude A] [--out TABLE]
@@ -10,11 +10,12 @@
 
 ``study`` runs the sweep a study file describes (:mod:`graindem.studies`): every sample is
 stored as soon as it is done, so the same command after an interruption continues where it
-stopped; the table goes to ``DIR/table.parquet`` and ``DIR/table.csv``. ``prepare`` runs the
-preparation (§5.3.1) of one sample of a study — the first value of each axis unless chosen —
-and writes its time series and a checkpoint of each probed state; ``probe`` measures B and G of
-such a checkpoint (§5.3.2) with the probe settings ``prepare`` recorded in it (those of the
-study, or of its quick version) or those of ``--study``. ``plot`` draws a thesis figure
+stopped; the table goes to ``DIR/table.parquet`` and ``DIR/table.csv``. With ``--status`` it
+runs nothing and prints how far the study in ``DIR`` has got (a running one too). ``prepare``
+runs the preparation (§5.3.1) of one sample of a study — the first value of each axis unless
+chosen — and writes its time series and a checkpoint of each probed state; ``probe`` measures B
+and G of such a checkpoint (§5.3.2) with the probe settings ``prepare`` recorded in it (those
+of the study, or of its quick version) or those of ``--study``. ``plot`` draws a thesis figure
 (:mod:`graindem.plots`) or one column of a table against another. ``info`` prints the version,
 the threads, the material presets and the limits of this machine.
 
@@ -60,6 +61,11 @@ def _study(args: argparse.Namespace) -> int:
     study = _load_study(args)
     out = _default_out(args)
     sweep = Sweep(study, out, _sample_function(args.sample))
+    if args.status:
+        now = sweep.progress()
+        print(f"{study.name}: {now.stages_done} of {now.stages} stages done, "
+              f"{now.samples_stored} of {now.samples} samples stored in {out}")
+        return 0
     n, done = len(sweep.samples), len(sweep.finished())
     print(f"{study.name}: {n} samples of N = {study.packing.particles} "
           f"({done} already stored in {out}); sample function "
@@ -291,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample", metavar="MODULE:FUNCTION",
                    help="a sample function other than the built-in prepare-and-probe")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--status", action="store_true",
+                   help="run nothing: print how far the study in the output folder has got "
+                        "(stages: each sample's preparation and probed states)")
     p.set_defaults(func=_study)
 
     p = sub.add_parser("prepare", help="prepare one sample of a study, checkpoint its states",
