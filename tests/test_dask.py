@@ -1,4 +1,5 @@
-"""A sweep on a Dask cluster gives the table of a local run, and the two share stored results.
+"""A sweep on a Dask cluster gives the table of a local run, the two share stored results, and
+a sample on a worker that shares the output folder keeps its finished steps.
 
 The cluster is a real ``dask.distributed.LocalCluster`` on the loopback interface, reached
 through its tcp:// address as a remote one would be (one in-process worker with two threads, to
@@ -7,13 +8,35 @@ stay light on a two-core machine).
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
+import polars as pl
 import pytest
 
 distributed = pytest.importorskip("dask.distributed")
 
-from test_sweep import calls, collision, small_study  # noqa: E402
+from test_sweep import CALL_LOG, _log_call, calls, collision, small_study  # noqa: E402
 
-from graindem.studies import Sweep  # noqa: E402
+from graindem.studies import Sweep, SweepError, progress  # noqa: E402
+
+FAIL_FLAG = "GRAINDEM_TEST_FAIL_FLAG"
+
+
+def kept_rows(sample) -> pl.DataFrame:
+    """Two rows, each kept as the built-in function keeps its probed states
+    (:func:`graindem.studies.progress.row`); the second raises, as a worker lost halfway, while
+    the file named by ``GRAINDEM_TEST_FAIL_FLAG`` exists, and removes it."""
+
+    def make(k: int) -> dict:
+        _log_call(sample)
+        flag = Path(os.environ[FAIL_FLAG])
+        if k == 1 and flag.exists():
+            flag.unlink()
+            raise RuntimeError("lost halfway")
+        return {"state": float(k)}
+
+    return pl.DataFrame([progress.row(k, lambda k=k: make(k)) for k in range(2)])
 
 
 @pytest.fixture(scope="module")
@@ -45,3 +68,23 @@ def test_results_from_the_cluster_are_reused_locally(tmp_path, scheduler, monkey
     again = Sweep(small_study(), out, collision).run(scheduler=scheduler, progress=False)
     assert (again.computed, again.reused) == (0, 6)
     assert again.table.equals(result.table)
+
+
+def test_a_sample_on_a_worker_that_shares_the_folder_keeps_its_finished_steps(
+        tmp_path, scheduler, monkeypatch):
+    """The worker (in this process) sees the output folder: the sample that failed at its
+    second row kept the first, and the rerun on the cluster computes only the second."""
+    log, flag = tmp_path / "calls.log", tmp_path / "fail"
+    monkeypatch.setenv(CALL_LOG, str(log))
+    monkeypatch.setenv(FAIL_FLAG, str(flag))
+    flag.touch()
+    sweep = Sweep(small_study(friction=[0.0], seeds=[1]), tmp_path / "out", kept_rows)
+    with pytest.raises(SweepError, match="lost halfway"):
+        sweep.run(scheduler=scheduler, progress=False)
+    work = sweep.work_path(sweep.samples[0])
+    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet"]
+    assert sweep.progress().stages_done == 1
+    result = sweep.run(scheduler=scheduler, progress=False)
+    assert len(calls(log)) == 3  # row 0 once; row 1 failed, then done
+    assert result.table["state"].to_list() == [0.0, 1.0]
+    assert not work.exists()

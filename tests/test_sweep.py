@@ -552,7 +552,7 @@ def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkey
     resumed = sweep.run(workers=0, progress=False)
     assert (len(preparations), len(probes)) == (1, 3)  # the second sample's, and the 3 left
     assert resumed.table.equals(reference)
-    assert not any(work.parent.iterdir())  # each stored sample's work folder is gone
+    assert not (sweep.out / "partial").exists()  # each stored sample's work is gone
 
 
 def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch):
@@ -563,6 +563,21 @@ def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch
     (work / "row0.parquet").write_bytes(b"not parquet")
     (work / "state1.npz").write_bytes(b"not a checkpoint")
     assert sweep.run(workers=0, progress=False).table.equals(reference)
+
+
+def test_a_sample_keeps_nothing_where_its_work_folder_has_no_home(tmp_path):
+    """As on a Dask worker that does not share the sweep's file system: the folder that would
+    hold the work folder does not exist there, so nothing is written, and the sample runs."""
+    from graindem.studies import progress
+    from graindem.studies.sweep import compute
+
+    def kept(sample):
+        return pl.DataFrame([progress.row(0, lambda: {"state": 1.0})])
+
+    work = tmp_path / "not here" / "partial" / "key"
+    frame, error = compute(kept, Sweep(small_study(), tmp_path / "out").samples[0], work)
+    assert error is None and frame["state"].to_list() == [1.0]
+    assert not (tmp_path / "not here").exists()
 
 
 def test_progress_counts_each_preparation_and_probed_state_kept_or_stored(tmp_path,

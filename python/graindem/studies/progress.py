@@ -2,8 +2,8 @@
 where it stopped instead of from its start.
 
 A sample of a large study takes hours (N = 9261 and nine probed states: about an hour on two
-cores), and the sweep stores a sample only once it is whole. While a sample runs in a local
-sweep, the built-in sample function keeps in the sample's work folder
+cores), and the sweep stores a sample only once it is whole. While a sample runs, the built-in
+sample function keeps in the sample's work folder
 (``<out>/partial/<function>/<key>/``):
 
 - ``state<k>.npz``: each state to probe, an exact checkpoint (:mod:`graindem.io.checkpoint`),
@@ -15,8 +15,15 @@ A rerun after Ctrl-C, a killed job or a lost worker finds them and runs only the
 the checkpoints are exact and every step deterministic, the sample's table is the one an
 uninterrupted run gives, bit for bit. The sweep deletes the folder once the sample is stored.
 Every file is written atomically, so a file under its final name is whole; one damaged later
-is computed again. On a Dask cluster, whose workers need not share a file system, samples keep
-no work folder.
+is computed again. A sample keeps its work only where the folder holding the work folder
+(``<out>/partial/<function>/``, which the sweep makes before it hands out samples) exists: on a
+Dask cluster whose workers share the sweep's file system, as a cluster on one machine or an HPC
+cluster's shared disk do, the samples keep their work there as local ones do, and a worker
+that does not see that folder keeps nothing rather than write one of the same name on its own
+disk.
+
+A sample function of one's own may keep its work the same way, with :func:`states` and
+:func:`row`.
 
 The same files tell the sweep's progress bar how far each running sample has got
 (:func:`stages_kept`): a sample has one stage for its preparation and one for each probed state.
@@ -45,9 +52,10 @@ State = tuple[float, dict, dict]
 
 @contextmanager
 def kept_in(folder: Path | None) -> Iterator[None]:
-    """Within the block, the running sample keeps its finished steps in ``folder`` (None:
-    nowhere)."""
-    token = _FOLDER.set(folder)
+    """Within the block, the running sample keeps its finished steps in ``folder``: nowhere
+    when it is None or when the folder that would hold it does not exist here."""
+    usable = folder is not None and folder.parent.is_dir()
+    token = _FOLDER.set(folder if usable else None)
     try:
         yield
     finally:

@@ -31,9 +31,10 @@ use an output folder (an exclusive lock on ``.lock`` guards it).
 An interrupted run (Ctrl-C, or SIGTERM from a batch system's time limit) stores every result
 that has arrived, stops its worker processes at once, writes the table of what is stored and
 raises :class:`SweepInterrupted`. The samples the workers were computing are not lost either:
-a sample computed locally keeps its finished steps in ``partial/<function>/<key>/`` until it
-is stored (:mod:`graindem.studies.progress`: the built-in function keeps its prepared states
-and each probed state's row), and the rerun goes on from there. Workers ignore Ctrl-C, which
+a sample keeps its finished steps in ``partial/<function>/<key>/`` until it is stored
+(:mod:`graindem.studies.progress`: the built-in function keeps its prepared states and each
+probed state's row; on Dask, where the workers share the output folder's file system), and the
+rerun goes on from there. Workers ignore Ctrl-C, which
 the terminal sends to the whole process group, and end themselves when the process that started
 them dies.
 """
@@ -162,8 +163,12 @@ class Sweep:
         return self.results_dir / f"{sample.key}.parquet"
 
     def work_path(self, sample: Sample) -> Path:
-        """Where a sample computed locally keeps its finished steps until it is stored."""
-        return self.out / "partial" / function_name(self.sample_function) / sample.key
+        """Where a sample keeps its finished steps until it is stored (an absolute path, the
+        same for a worker whose working folder is another)."""
+        return self._work_folder() / sample.key
+
+    def _work_folder(self) -> Path:
+        return self.out.absolute() / "partial" / function_name(self.sample_function)
 
     def finished(self) -> list[Sample]:
         """Samples whose result file exists (a file exists only once complete)."""
@@ -221,6 +226,9 @@ class Sweep:
         and the study it is the table of, to ``study.json``: written together, so that a run
         of a changed study killed before its end leaves the previous table with its own
         study, not with the new one."""
+        for folder in (self._work_folder(), self._work_folder().parent):
+            with contextlib.suppress(OSError):  # not empty: samples in progress keep work
+                folder.rmdir()
         result = SweepResult(table=self.table(), computed=computed, reused=reused,
                              failed=failed)
         result.table_path = write_atomic(self.out / "table.parquet", result.table.write_parquet)
@@ -263,6 +271,7 @@ class Sweep:
             keys = {s.key for s in self.samples}
             reused = len(keys) - len(todo)
             failed: dict[str, str] = {}
+            self._work_folder().mkdir(parents=True, exist_ok=True)
             outcomes = (self._dask(todo, scheduler) if scheduler is not None
                         else self._local(todo, workers))
             computed = 0
@@ -345,6 +354,7 @@ class Sweep:
             return
         with Client(scheduler, set_as_default=False) as client:
             futures = client.map(compute, [self.sample_function] * len(todo), todo,
+                                 [self.work_path(s) for s in todo],
                                  key=[f"graindem-sample-{s.key}" for s in todo])
             by_key = {f.key: s for f, s in zip(futures, todo, strict=True)}
             try:
