@@ -85,6 +85,19 @@ def test_bad_study_exits_2_naming_the_key(study_file, tmp_path, capsys):
     assert "--sample: = 'nowhere' must read MODULE:FUNCTION" in capsys.readouterr().err
 
 
+def test_a_checkpoint_that_cannot_be_read_exits_2_naming_it(tmp_path, capsys):
+    """Input that is not there is bad input (status 2), as for the study file and the table;
+    a file of the wrong kind is named by the checkpoint reader."""
+    missing = tmp_path / "nothing.npz"
+    assert main(["probe", str(missing)]) == 2
+    assert (f"graindem probe: error: CHECKPOINT: {missing} cannot be read (No such file or "
+            "directory)") in capsys.readouterr().err
+    junk = tmp_path / "junk.npz"
+    junk.write_text("junk")
+    assert main(["probe", str(junk)]) == 2
+    assert f"{junk}: foreign checkpoint" in capsys.readouterr().err
+
+
 def test_an_output_path_that_cannot_be_written_exits_1_naming_it(study_file, tmp_path, capsys):
     taken = tmp_path / "a_file"
     taken.write_text("")

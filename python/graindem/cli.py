@@ -163,7 +163,11 @@ def _probe(args: argparse.Namespace) -> int:
 
     if args.quick and not args.study:
         raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
-    checkpoint = read_checkpoint(args.checkpoint)
+    try:
+        checkpoint = read_checkpoint(args.checkpoint)
+    except OSError as e:  # a checkpoint of the wrong kind is a CheckpointError that names it
+        raise ValueError(f"CHECKPOINT: {args.checkpoint} cannot be read "
+                         f"({e.strerror or e})") from None
     settings = _probe_settings(args, checkpoint.metadata)
     if args.amplitude is not None:
         settings = dataclasses.replace(settings, amplitude=args.amplitude)
