@@ -30,13 +30,12 @@ use an output folder (an exclusive lock on ``.lock`` guards it).
 
 An interrupted run (Ctrl-C, or SIGTERM from a batch system's time limit) stores every result
 that has arrived, stops its worker processes at once, writes the table of what is stored and
-raises :class:`SweepInterrupted`. The samples the workers were computing are not lost either:
-a sample keeps its finished steps in ``partial/<function>/<key>/`` until it is stored
+raises :class:`SweepInterrupted`. The samples the workers were computing are not lost either: a
+sample keeps its finished steps in ``partial/<function>/<key>/`` until it is stored
 (:mod:`graindem.studies.progress`: the built-in function keeps its prepared states and each
 probed state's row; on Dask, where the workers share the output folder's file system), and the
-rerun goes on from there. Workers ignore Ctrl-C, which
-the terminal sends to the whole process group, and end themselves when the process that started
-them dies.
+rerun goes on from there. Workers ignore Ctrl-C, which the terminal sends to the whole process
+group, and end themselves when the process that started them dies.
 """
 
 from __future__ import annotations
@@ -183,15 +182,15 @@ class Sweep:
         """How far the study has got, read from the output folder: a sample has one stage for
         its preparation and one for each probed state; a stored sample has done all of them,
         one in progress those its work folder keeps
-        (:func:`graindem.studies.progress.stages_kept`: the built-in function's, run locally).
-        Samples that are the same computation count once. Another process may ask while a
-        sweep runs: every file is written atomically."""
+        (:func:`graindem.studies.progress.stages_kept`: the built-in function keeps them, where
+        the workers share the output folder). Samples that are the same computation count
+        once. Another process may ask while a sweep runs: every file is written atomically."""
         count = SweepProgress(0, 0, 0, 0)
         for s in self.unique():
             stages, stored = 1 + len(s.states), self.result_path(s).exists()
             done = stages if stored else min(progress.stages_kept(self.work_path(s)), stages)
             count = SweepProgress(count.stages_done + done, count.stages + stages,
-                             count.samples_stored + stored, count.samples + 1)
+                                  count.samples_stored + stored, count.samples + 1)
         return count
 
     def unique(self) -> list[Sample]:
