@@ -235,6 +235,7 @@ BAD = [
     ("probe.relaxation", {"criterion": "speed"},
      "study.probe.relaxation.criterion: = 'speed' is not one of"),
     ("quick.step_factor", 2, "study.quick.step_factor: = 2 must be <= 1"),
+    ("quick.relaxation_factor", 0, "study.quick.relaxation_factor: = 0 must be > 0"),
     ("name", "", "study.name: must not be empty"),
     ("name", _DELETE, "study.name: is required"),
     ("sweep", _DELETE, "study.sweep: is required"),
@@ -305,6 +306,18 @@ def test_quick_shrinks_sizes_steps_and_axes(mixture):
         (mixture.materials, mixture.contact, mixture.composition)
     assert q.probe.amplitude == mixture.probe.amplitude
     assert len(samples(q)) == 2 * 2 * 2 * 1 < len(samples(mixture))
+
+
+def test_quick_caps_relaxations_by_their_own_factor_when_given(mixture):
+    """The cap on each relaxation shrinks by ``step_factor`` unless ``relaxation_factor`` is
+    given; the preparation's phases shrink by ``step_factor`` either way."""
+    assert mixture.quick.relaxation_factor == mixture.quick.step_factor == 0.05
+    kept = dataclasses.replace(mixture, quick=dataclasses.replace(mixture.quick,
+                                                                  relaxation_factor=1.0))
+    q = quick(kept)
+    assert q.probe.relaxation.max_steps == mixture.probe.relaxation.max_steps == 100_000
+    assert [p.steps for p in q.prepare.phases] == [1000] * 5
+    assert Study.from_dict(kept.to_dict()) == kept
 
 
 def test_samples_are_the_product_of_the_axes(mixture):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from graindem.plots import valid_measurements
 from graindem.studies import Study, Sweep, samples
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -57,9 +58,15 @@ def test_sand_rubber_probes_states_by_pressure():
 
 def test_friction_sweep_quick_runs(tmp_path):
     """The quick friction sweep as `graindem study --quick` runs it (N = 256, 400-step phases,
-    μ ∈ {0, 1}, three states), every modulus finite; about 40 s on 2 cores."""
+    μ ∈ {0, 1}, ν ∈ {0.80, 0.72, 0.64}), every modulus finite, and every state a valid
+    measurement but the frictionless one at 0.64, below this packing's jamming point (P* ~
+    1e-18 from round-off: no load-bearing network); about 35 s on 2 cores."""
     q = Study.load(EXAMPLES / "friction_sweep.toml").with_quick()
     result = Sweep(q, tmp_path).run(workers=2, progress=False)
     assert result.computed == 2 and not result.failed
-    assert result.table.height == 6
-    assert result.table["bulk_modulus_star"].is_finite().all()
+    t = result.table
+    assert t.height == 6
+    assert t["bulk_modulus_star"].is_finite().all()
+    invalid = t.filter(~valid_measurements(t))
+    assert invalid.select("friction", "target_volume_fraction").rows() == [(0.0, 0.64)]
+    assert invalid["pressure_star"][0] < 1e-12

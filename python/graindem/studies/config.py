@@ -515,11 +515,18 @@ class Axes(_Node):
 @dataclass(frozen=True)
 class Quick(_Node):
     """What :meth:`Study.quick` keeps: at most ``particles`` spheres, ``step_factor`` of every
-    step count, ``points`` values per swept axis (first and last kept), ``seeds`` seeds and
-    ``states`` probed states."""
+    step count of the preparation (and of the probe's ramp), ``relaxation_factor`` of the
+    probe's cap on each relaxation (``step_factor`` unless given), ``points`` values per swept
+    axis (first and last kept), ``seeds`` seeds and ``states`` probed states.
+
+    A relaxation that converges ends before its cap, so a smaller cap saves time only on
+    states that do not relax within it, and those rows are then marked ``relaxed`` false, not
+    valid measurements. Frictional packings relax slowly: the quick friction sweep keeps the
+    full cap (``examples/friction_sweep.toml``)."""
 
     particles: int = 256
     step_factor: float = 0.1
+    relaxation_factor: float | None = None
     points: int = 2
     seeds: int = 1
     states: int = 3
@@ -527,6 +534,8 @@ class Quick(_Node):
     def _check(self) -> None:
         _integer("particles", self.particles, ge=2)
         _set(self, "step_factor", _number("step_factor", self.step_factor, gt=0, le=1))
+        factor = self.step_factor if self.relaxation_factor is None else self.relaxation_factor
+        _set(self, "relaxation_factor", _number("relaxation_factor", factor, gt=0, le=1))
         for name in ("points", "seeds", "states"):
             _integer(name, getattr(self, name), ge=1)
 
@@ -634,13 +643,13 @@ class Study(_Node):
         amplitude and the first/last value of each axis are kept."""
         q = self.quick
 
-        def steps(n: int) -> int:
-            return max(1, math.ceil(n * q.step_factor))
+        def steps(n: int, factor: float = q.step_factor) -> int:
+            return max(1, math.ceil(n * factor))
 
         phases = tuple(dataclasses.replace(p, steps=steps(p.steps)) for p in self.prepare.phases)
         r = self.probe.relaxation
-        relax = dataclasses.replace(r, max_steps=steps(r.max_steps),
-                                    check_every=min(r.check_every, steps(r.max_steps)))
+        cap = steps(r.max_steps, q.relaxation_factor)
+        relax = dataclasses.replace(r, max_steps=cap, check_every=min(r.check_every, cap))
         record = min(self.prepare.record_every, min(p.steps for p in phases))
         s = self.sweep
         axes = dataclasses.replace(
