@@ -1,5 +1,5 @@
 """The study files of the thesis shipped in ``examples/`` load, describe the thesis's studies
-(Tables 5.1, 5.2, 6.1, 6.2), and the quick version of one of them runs."""
+(Tables 5.1, 5.2, 6.1, 6.2), and the quick versions of three of them run as documented."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from graindem.plots import valid_measurements
-from graindem.studies import Study, Sweep, samples
+from graindem.studies import Study, Sweep, SweepError, samples
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FILES = ("friction_sweep", "hertz_glass", "glass_rubber", "sand_rubber_vs")
@@ -70,3 +70,34 @@ def test_friction_sweep_quick_runs(tmp_path):
     invalid = t.filter(~valid_measurements(t))
     assert invalid.select("friction", "target_volume_fraction").rows() == [(0.0, 0.64)]
     assert invalid["pressure_star"][0] < 1e-12
+
+
+def test_glass_rubber_quick_runs_every_sample_to_valid_measurements(tmp_path):
+    """The quick mixtures (N = 256, the full 20000-step phases, rubber 0/35/100 % × three
+    rubbers, ν ∈ {0.70, 0.66, 0.64}): every sample stored, every state relaxed and solved, and
+    at fixed ν the pressure falls with the rubber fraction (thesis Fig. 6.1a); about 35 s on
+    2 cores."""
+    q = Study.load(EXAMPLES / "glass_rubber.toml").with_quick()
+    result = Sweep(q, tmp_path).run(workers=2, progress=False)
+    assert result.computed == 7 and not result.failed  # glass alone is one sample, not three
+    t = result.table
+    assert t.height == 9 * 3 and valid_measurements(t).all()
+    for (stiffness, nu), rows in t.group_by("rubber_stiffness", "target_volume_fraction"):
+        by_fraction = rows.sort("rubber_fraction")
+        assert by_fraction["rubber_fraction"].to_list() == [0.0, 0.35, 1.0]
+        assert by_fraction["pressure"].diff().drop_nulls().lt(0).all(), (stiffness, nu)
+
+
+def test_hertz_glass_quick_stops_only_the_frictional_sample_on_the_guard(tmp_path):
+    """μ = 0.5 glass compressed to ν = 0.82 presses a small sphere more than half its radius
+    deep, where the Hertz law ends: that sample stops on the overlap guard with a message that
+    says so, and the frictionless one is stored (docs/results.md, section (b))."""
+    q = Study.load(EXAMPLES / "hertz_glass.toml").with_quick()
+    with pytest.raises(SweepError) as raised:
+        Sweep(q, tmp_path).run(workers=2, progress=False)
+    result = raised.value.result
+    assert result.computed == 1 and len(result.failed) == 1
+    (message,) = result.failed.values()
+    assert message.startswith("(friction=0.5, seed=0) InstabilityError:")
+    assert "an overlap reached" in message and "limit 0.5" in message
+    assert result.table["friction"].unique().to_list() == [0.0]
