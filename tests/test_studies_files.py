@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from graindem.plots import valid_measurements
-from graindem.studies import Study, Sweep, SweepError, samples
+from graindem.studies import Study, Sweep, samples
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FILES = ("friction_sweep", "hertz_glass", "glass_rubber", "sand_rubber_vs")
@@ -88,16 +88,18 @@ def test_glass_rubber_quick_runs_every_sample_to_valid_measurements(tmp_path):
         assert by_fraction["pressure"].diff().drop_nulls().lt(0).all(), (stiffness, nu)
 
 
-def test_hertz_glass_quick_stops_only_the_frictional_sample_on_the_guard(tmp_path):
-    """μ = 0.5 glass compressed to ν = 0.82 presses a small sphere more than half its radius
-    deep, where the Hertz law ends: that sample stops on the overlap guard with a message that
-    says so, and the frictionless one is stored (docs/results.md, section (b))."""
+def test_hertz_glass_quick_runs_both_frictions_to_valid_measurements(tmp_path):
+    """The quick Hertz glass (N = 256, 4000-step phases, μ ∈ {0, 0.5}, five states on the
+    decompression from ν = 0.82): with the study's guard at 0.8 of a radius both samples are
+    stored, every state is relaxed and solved, and B and G rise with P along the branch
+    (thesis Figs. 5.6–5.7); about 6 s on 2 cores."""
     q = Study.load(EXAMPLES / "hertz_glass.toml").with_quick()
-    with pytest.raises(SweepError) as raised:
-        Sweep(q, tmp_path).run(workers=2, progress=False)
-    result = raised.value.result
-    assert result.computed == 1 and len(result.failed) == 1
-    (message,) = result.failed.values()
-    assert message.startswith("(friction=0.5, seed=0) InstabilityError:")
-    assert "an overlap reached" in message and "limit 0.5" in message
-    assert result.table["friction"].unique().to_list() == [0.0]
+    assert q.contact.max_overlap_fraction == 0.8
+    result = Sweep(q, tmp_path).run(workers=2, progress=False)
+    assert result.computed == 2 and not result.failed
+    t = result.table
+    assert t.height == 2 * 5 and valid_measurements(t).all()
+    for (mu,), rows in t.group_by("friction"):
+        branch = rows.sort("pressure")
+        for modulus in ("bulk_modulus", "shear_modulus"):
+            assert branch[modulus].diff().drop_nulls().gt(0).all(), (mu, modulus)
