@@ -26,15 +26,15 @@ values are null or NaN (a mode not probed, a non-dimensional modulus without a s
 scale) are left out; on logarithmic axes so are values ≤ 0 (states below jamming).
 
 **Valid measurements.** In a table of probed states (one with ``relaxed`` or
-``response_converged``) a row is a measurement of a static, jammed state only if its
-relaxation converged, its linear response (if any) converged and the state is jammed
-(:func:`valid_measurements`, from whichever of the columns ``relaxed``,
-``response_converged``, ``P``, ``contact_count``, ``C``, ``coordination_nonrattler`` the table
-has); a preparation's time series is drawn whole. Every figure and :func:`curves` draw the
-other rows as grey crosses, with one legend entry 'not relaxed, not converged or unjammed
-(excluded from fits)', and leave them out of every fit and of every line through points: their
-moduli are those of a state still moving or of a network that carries no load, and would bias
-the fits unseen.
+``response_converged``) a row is a measurement of a static, jammed state only if its relaxation
+converged, its linear response (if any) converged and the state is jammed
+(:func:`valid_measurements`, from whichever of the columns ``relaxed``, ``response_converged``,
+``P``, ``contact_count``, ``C``, ``coordination_nonrattler`` the table has); a preparation's
+time series is drawn whole. Every figure and :func:`curves` draw the other rows as grey
+crosses, with one legend entry 'not valid: unrelaxed, unsolved or unjammed' (short, so that the
+legend leaves room for the points), and leave them out of every fit and of every line through
+points: their moduli are those of a state still moving or of a network that carries no load,
+and would bias the fits unseen.
 
 **Power laws.** On log–log axes of modulus against pressure, each curve gets the fit
 y = a (P/P_ref)^b of :func:`graindem.fits.power_law_fit` (P_ref the geometric mean of the
@@ -200,7 +200,7 @@ FINITE_SIZE_ALLOWANCE = 12.0
 """A packing of N spheres can jam with C* somewhat below the isostatic count: C* ≥ count − 12/N
 is accepted (more lenient than the least rigid periodic packing, d(N − 1) + 1 contacts, i.e.
 6 − 4/N without friction)."""
-EXCLUDED_LABEL = "not relaxed, not converged or unjammed (excluded from fits)"
+EXCLUDED_LABEL = "not valid: unrelaxed, unsolved or unjammed"
 """Legend entry of the rows :func:`valid_measurements` rejects."""
 
 
