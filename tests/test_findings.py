@@ -72,8 +72,8 @@ def test_bulk_modulus_rises_with_volume_fraction(friction_table):
 
 @pytest.mark.xfail(strict=True, reason=(
     "measured the other way between μ = 0 and μ = 0.5: μ = 0 carries no tangential springs, "
-    "and G* jumps up from μ = 0 to 0.1 before it falls with μ (N = 512, ν = 0.80: G* = 0.167, "
-    "0.203, 0.148, 0.131 for μ = 0, 0.1, 0.5, 1); see docs/results.md and the frictional test "
+    "and G* jumps up from μ = 0 to 0.1 before it falls with μ (N = 512, ν = 0.80: G* = 0.153, "
+    "0.310, 0.240, 0.225 for μ = 0, 0.1, 0.5, 1); see docs/results.md and the frictional test "
     "below"))
 def test_shear_modulus_falls_with_friction_at_fixed_volume_fraction(friction_table):
     for nu in FRICTION_STATES:
