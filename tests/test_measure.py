@@ -24,6 +24,7 @@ from graindem.measure import (
     volume_fraction,
 )
 from graindem.packing import fcc_crystal, random_sample
+from graindem.portable import sphere_volumes
 from graindem.protocols.base import Phase, run_phase
 
 
@@ -90,7 +91,7 @@ def test_fabric_of_fcc_is_four_nu_identity():
 def test_fabric_weights_each_contact_by_both_particle_volumes():
     c = {"i": np.array([0]), "j": np.array([1]), "branch": np.array([[0.0, 0.0, 3e-3]])}
     r = np.array([1e-3, 2e-3])
-    f = fabric_tensor(c, r, 1e-6)
+    f = fabric_tensor(c, sphere_volumes(r), 1e-6)
     w = 4 / 3 * np.pi * (r**3).sum() / 1e-6
     assert f[2, 2] == pytest.approx(w, rel=1e-14)
     assert np.count_nonzero(f) == 1
@@ -119,7 +120,7 @@ def test_deviatoric_ratio_of_a_triaxial_state_is_q_over_p():
 
 
 def test_volume_fraction_matches_the_engine(dense):
-    assert volume_fraction(dense.radius, dense.volume) == pytest.approx(
+    assert volume_fraction(sphere_volumes(dense.radius), dense.volume) == pytest.approx(
         dense.volume_fraction(), rel=1e-12)
 
 

@@ -24,6 +24,7 @@ from graindem.mixture import (
     type_fabric,
     type_stress,
 )
+from graindem.portable import sphere_volumes
 
 MM = 1e-3
 GLASS = Material("glass", density=2540.0, stiffness=1e8, damping=0.0)
@@ -186,7 +187,7 @@ def test_sum_rules_on_a_random_three_species_packing():
     # stress, fabric, volume fraction
     assert row["P"] == pytest.approx(sim.pressure(), rel=1e-12)
     assert sum(row[f"P_{a}_{b}"] for a, b in pairs) == pytest.approx(row["P"], rel=1e-12)
-    fv = np.trace(fabric_tensor(c, sim.radius, sim.volume))
+    fv = np.trace(fabric_tensor(c, sphere_volumes(sim.radius), sim.volume))
     assert row["Fv"] == pytest.approx(fv, rel=1e-12)
     assert sum(row[f"Fv_{a}_{b}"] for a, b in pairs) == pytest.approx(fv, rel=1e-12)
     assert sum(row[f"Fv_{a}"] for a in names) == pytest.approx(fv, rel=1e-12)
@@ -204,7 +205,7 @@ def test_tensor_sum_rules_exact_to_rounding():
     s = rng.integers(0, k, n)
     radius = rng.uniform(0.5, 1.5, n) * MM
     sigma = stress_tensor(c, 1e-5)
-    fab = fabric_tensor(c, radius, 1e-5)
+    fab = fabric_tensor(c, sphere_volumes(radius), 1e-5)
     np.testing.assert_allclose(sum(type_stress(c, s, k, 1e-5).values()), sigma,
                                rtol=1e-12, atol=1e-12 * np.abs(sigma).max())
     np.testing.assert_allclose(sum(type_fabric(c, radius, s, k, 1e-5).values()), fab,

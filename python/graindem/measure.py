@@ -35,6 +35,7 @@ import numpy as np
 
 from graindem import units as U
 from graindem.materials import pair_parameters
+from graindem.portable import frobenius, outer_sum, sphere_volumes
 from graindem.simulation import Simulation
 
 RATTLER_CONTACTS = 4
@@ -53,13 +54,13 @@ def stress_tensor(contacts: dict, volume: float) -> np.ndarray:
         raise ValueError(f"volume: = {volume!r} must be > 0")
     branch = np.asarray(contacts["branch"], dtype=float).reshape(-1, 3)
     force = np.asarray(contacts["force"], dtype=float).reshape(-1, 3)
-    return branch.T @ force / volume
+    return outer_sum(branch, force) / volume
 
 
 def kinetic_stress(mass: np.ndarray, velocity: np.ndarray, volume: float) -> np.ndarray:
     """(1/V) Σ_p m_p v_p ⊗ v_p [Pa], v relative to the affine field."""
     v = np.asarray(velocity, dtype=float)
-    return (v * np.asarray(mass, dtype=float)[:, None]).T @ v / volume
+    return outer_sum(v * np.asarray(mass, dtype=float)[:, None], v) / volume
 
 
 def pressure(stress: np.ndarray) -> float:
@@ -78,21 +79,22 @@ def deviatoric_ratio(stress: np.ndarray) -> float:
 
 def asymmetry(stress: np.ndarray) -> float:
     """|σ − σᵀ| / |σ| (Frobenius norms); zero at equilibrium (torque balance)."""
-    norm = float(np.linalg.norm(stress))
-    return float(np.linalg.norm(stress - stress.T)) / norm if norm > 0 else 0.0
+    norm = frobenius(stress)
+    return frobenius(stress - stress.T) / norm if norm > 0 else 0.0
 
 
-def fabric_tensor(contacts: dict, radius: np.ndarray, volume: float) -> np.ndarray:
-    """F = (1/V) Σ_P V^P Σ_{c∈P} n^c ⊗ n^c (eq. 5.6), dimensionless."""
+def fabric_tensor(contacts: dict, particle_volumes: np.ndarray, volume: float) -> np.ndarray:
+    """F = (1/V) Σ_P V^P Σ_{c∈P} n^c ⊗ n^c (eq. 5.6), dimensionless; V^P [m³] from
+    :func:`graindem.portable.sphere_volumes`."""
     i = np.asarray(contacts["i"], dtype=np.int64)
     j = np.asarray(contacts["j"], dtype=np.int64)
     branch = np.asarray(contacts["branch"], dtype=float).reshape(-1, 3)
     if len(i) == 0:
         return np.zeros((3, 3))
     n = branch / np.linalg.norm(branch, axis=1)[:, None]
-    vp = 4.0 / 3.0 * np.pi * np.asarray(radius, dtype=float) ** 3
+    vp = np.asarray(particle_volumes, dtype=float)
     w = vp[i] + vp[j]
-    return (n * w[:, None]).T @ n / volume
+    return outer_sum(n * w[:, None], n) / volume
 
 
 # ---- contact network ------------------------------------------------------------------------
@@ -145,9 +147,10 @@ def nonrattler_coordination(i: np.ndarray, j: np.ndarray, n: int,
     return c, float(r.mean())
 
 
-def volume_fraction(radius: np.ndarray, volume: float) -> float:
-    """ν = Σ 4/3 π r³ / V (eq. 5.1)."""
-    return float(np.sum(4.0 / 3.0 * np.pi * np.asarray(radius, dtype=float) ** 3) / volume)
+def volume_fraction(particle_volumes: np.ndarray, volume: float) -> float:
+    """ν = Σ V^P / V (eq. 5.1), V^P = 4/3 π r³ [m³] from
+    :func:`graindem.portable.sphere_volumes`."""
+    return float(np.sum(particle_volumes) / volume)
 
 
 def unbalanced_force_ratio(force: np.ndarray, contacts: dict) -> float:
@@ -268,7 +271,8 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
     sigma = stress_tensor(c, volume)
     if kinetic_stress_part:
         sigma = sigma + kinetic_stress(sim.mass, sim.velocity, volume)
-    fab = fabric_tensor(c, radius, volume)
+    particle_volumes = sphere_volumes(radius)
+    fab = fabric_tensor(c, particle_volumes, volume)
     c_star, rattler_fraction = nonrattler_coordination(c["i"], c["j"], n, rattler_threshold(sim))
     e = sim.energies()
     force = sim.force
@@ -276,7 +280,7 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
     return Measurement(
         time=sim.time,
         step=sim.step,
-        volume_fraction=volume_fraction(radius, volume),
+        volume_fraction=volume_fraction(particle_volumes, volume),
         pressure=pressure(sigma),
         stress=_tuple(sigma),
         deviatoric_ratio=deviatoric_ratio(sigma),

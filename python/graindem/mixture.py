@@ -48,6 +48,7 @@ from graindem.measure import (
     rattlers,
     stress_tensor,
 )
+from graindem.portable import dot, outer_sum, sphere_volumes
 from graindem.simulation import Simulation
 
 _LABEL = re.compile(r"[a-z0-9]+")
@@ -138,7 +139,8 @@ def type_stress(contacts: Mapping, species: np.ndarray, k: int,
 def type_fabric(contacts: Mapping, radius: np.ndarray, species: np.ndarray, k: int,
                 volume: float) -> dict[tuple[int, int], np.ndarray]:
     """F_ab = (1/V) Σ_{c ∈ ab} (V_i + V_j) n^c ⊗ n^c per contact type; Σ F_ab = F (eq. 5.6)."""
-    return {(a, b): fabric_tensor(_subset(contacts, type_mask(contacts, species, a, b)), radius,
+    vp = sphere_volumes(radius)
+    return {(a, b): fabric_tensor(_subset(contacts, type_mask(contacts, species, a, b)), vp,
                                   volume)
             for a, b in pair_types(k)}
 
@@ -150,11 +152,11 @@ def species_fabric(contacts: Mapping, radius: np.ndarray, species: np.ndarray, k
         raise ValueError(f"volume: = {volume!r} must be > 0")
     i, j, si, sj = _ends(contacts, species)
     branch = np.asarray(contacts["branch"], dtype=float).reshape(-1, 3)
-    vp = 4.0 / 3.0 * np.pi * np.asarray(radius, dtype=float) ** 3
+    vp = sphere_volumes(radius)
     if len(i) == 0:
         return [np.zeros((3, 3)) for _ in range(k)]
     n = branch / np.linalg.norm(branch, axis=1)[:, None]
-    return [(n * (vp[i] * (si == a) + vp[j] * (sj == a))[:, None]).T @ n / volume
+    return [outer_sum(n * (vp[i] * (si == a) + vp[j] * (sj == a))[:, None], n) / volume
             for a in range(k)]
 
 
@@ -163,7 +165,7 @@ def species_volume_fraction(radius: np.ndarray, species: np.ndarray, k: int,
     """ν_a = Σ_{P ∈ a} (4/3) π r_P³ / V (eq. 5.1 per species)."""
     if not volume > 0:
         raise ValueError(f"volume: = {volume!r} must be > 0")
-    vp = 4.0 / 3.0 * np.pi * np.asarray(radius, dtype=float) ** 3
+    vp = sphere_volumes(radius)
     return np.bincount(species, weights=vp, minlength=k) / volume
 
 
@@ -202,7 +204,7 @@ def mixture_measurements(contacts: Mapping, radius, species, volume: float,
         row[f"nu_{name}"] = float(nu_a[a])
         row[f"phi_{name}"] = float(nu_a[a] / nu_a.sum()) if nu_a.sum() > 0 else float("nan")
     if densities is not None:
-        row["rho_bulk"] = float(np.dot(nu_a, np.asarray(densities, dtype=float)))
+        row["rho_bulk"] = dot(nu_a, densities)
 
     c = partial_coordination(contacts, s, k)
     z = contact_counts(contacts, s, k)

@@ -44,6 +44,7 @@ import numpy as np
 from graindem import _graindem
 from graindem.limits import check_fits
 from graindem.materials import Material
+from graindem.portable import cubes, sphere_volumes
 from graindem.simulation import Simulation
 
 THESIS_START_FRACTION = 0.3
@@ -84,7 +85,7 @@ class Sample:
     @property
     def volume_fraction(self) -> float:
         """ν = Σ 4/3 π r³ / V (eq. 5.1)."""
-        return float(np.sum(4.0 / 3.0 * np.pi * self.radius**3) / self.volume)
+        return float(np.sum(sphere_volumes(self.radius)) / self.volume)
 
     @property
     def mean_radius(self) -> float:
@@ -102,7 +103,7 @@ class Sample:
 
     def solid_volume_shares(self) -> np.ndarray:
         """Share of the solid volume held by each material."""
-        v = 4.0 / 3.0 * np.pi * self.radius**3
+        v = sphere_volumes(self.radius)
         return np.bincount(self.material, weights=v, minlength=len(self.materials)) / v.sum()
 
     def simulation_kwargs(self, **settings) -> dict:
@@ -319,9 +320,9 @@ def random_sample(
     if c is not None:
         material = rng.permutation(np.repeat(np.arange(m), c))
     else:
-        material = _assign_by_volume(4.0 / 3.0 * np.pi * unit**3, shares, mean**3, rng)
+        material = _assign_by_volume(sphere_volumes(unit), shares, cubes(mean), rng)
     radius = unit * mean[material]
-    edge = (np.sum(4.0 / 3.0 * np.pi * radius**3) / nu0) ** (1.0 / 3.0)
+    edge = (float(np.sum(sphere_volumes(radius))) / nu0) ** (1.0 / 3.0)
     position = _place_without_overlap(radius, edge, rng, max_draws)
     vel = rng.uniform(-v0, v0, (n, 3))
     return Sample(radius=radius, position=position, velocity=vel, material=material,

@@ -27,6 +27,7 @@ from graindem import _graindem
 from graindem import units as U
 from graindem.limits import check_scene
 from graindem.materials import Material, pair_parameters
+from graindem.portable import cubes
 from graindem.units import THESIS, UnitSystem
 
 InstabilityError = _graindem.InstabilityError
@@ -258,7 +259,7 @@ class Simulation:
         if mass is None:
             rho = np.array([materials[k].density for k in mat])
             with np.errstate(over="ignore", under="ignore"):
-                m_si = rho * 4.0 / 3.0 * np.pi * r**3
+                m_si = rho * 4.0 / 3.0 * np.pi * cubes(r)
             bad = np.flatnonzero(~np.isfinite(m_si) | (m_si <= 0))
             if len(bad):
                 i = bad[0]

@@ -20,6 +20,7 @@ continues bit for bit as the original would have.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -98,11 +99,21 @@ class Phase:
 
 
 def velocity_gradient_for(box_map: np.ndarray, steps: int, dt: float) -> np.ndarray:
-    """L [1/s] such that (I + L Δt)^steps = ``box_map`` (symmetric positive definite)."""
-    w, q = np.linalg.eigh(0.5 * (box_map + box_map.T))
+    """L [1/s] such that (I + L Δt)^steps = ``box_map`` (symmetric positive definite).
+
+    The root of a diagonal map (every isotropic or axial phase) is taken axis by axis with the
+    C library's ``pow``, which gives the same bits on every processor
+    (:mod:`graindem.portable`); another map is diagonalised by ``numpy.linalg.eigh``, whose
+    LAPACK may round the last bits differently on another processor."""
+    m = 0.5 * (box_map + box_map.T)
+    if np.count_nonzero(m - np.diag(np.diag(m))) == 0:
+        w, q = np.diag(m), None
+    else:
+        w, q = np.linalg.eigh(m)
     if w.min() <= 0:
         raise ValueError("box_map: must be positive definite")
-    root = (q * w ** (1.0 / steps)) @ q.T
+    roots = np.array([math.pow(float(x), 1.0 / steps) for x in w])
+    root = np.diag(roots) if q is None else np.einsum("ik,k,jk->ij", q, roots, q)
     return (root - np.eye(3)) / dt
 
 

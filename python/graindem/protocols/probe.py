@@ -172,7 +172,7 @@ def _apply(sim: Simulation, h0: np.ndarray, d_eps: np.ndarray, ramp_steps: int) 
     if ramp_steps:
         run_phase(sim, Phase("increment", ramp_steps, strain=-d_eps))
     else:
-        sim.deform_box_to((np.eye(3) - d_eps) @ h0)
+        sim.deform_box_to(np.einsum("ij,jk->ik", np.eye(3) - d_eps, h0))
 
 
 def _response(mode: str, stress: np.ndarray) -> float:
@@ -199,7 +199,7 @@ def _increment_scales(sim: Simulation, base: dict, h0: np.ndarray, s0: np.ndarra
         affine = []
         for sign in (1.0, -1.0):
             d_eps = strain_increment(mode, sign * amplitude)
-            sim.deform_box_to((np.eye(3) - d_eps) @ h0)
+            sim.deform_box_to(np.einsum("ij,jk->ik", np.eye(3) - d_eps, h0))
             affine.append(sim.stress())
             sim._engine.import_state(base)
         d_eps = strain_increment(mode, amplitude)

@@ -36,6 +36,7 @@ import numpy as np
 import polars as pl
 
 from graindem.measure import Measurement, contact_stiffness, measure
+from graindem.portable import outer_sum
 from graindem.simulation import Simulation
 
 STRAIN_PER_CONTACT_TIME = 1e-3
@@ -69,8 +70,8 @@ def affine_stiffness(sim: Simulation) -> np.ndarray:
         return np.zeros((3, 3))
     k = contact_stiffness(sim)
     l2 = np.einsum("ka,ka->k", c["branch"], c["branch"])
-    n2 = c["branch"] ** 2 / l2[:, None]
-    return (n2 * (k * l2)[:, None]).T @ n2 / sim.volume
+    n2 = c["branch"] * c["branch"] / l2[:, None]
+    return outer_sum(n2 * (k * l2)[:, None], n2) / sim.volume
 
 
 def _targets(stress) -> np.ndarray:
