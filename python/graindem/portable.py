@@ -8,16 +8,17 @@ of numpy are not:
 - numpy dispatches some ufuncs to loops written for the processor at hand. Float64 ``power``
   has an AVX-512 loop (SVML) beside the baseline one, which calls the C library's ``pow``; the
   two differ in the last bit for some inputs, so ``r**3`` of the same radii differs between an
-  AVX-512 host and an AVX2 one (and so, through the box edge, did the samples prepared there).
+  AVX-512 host and an AVX2 one: the masses, the box of a gas and the compression steps did,
+  hence the samples (``docs/decisions.md``).
 - ``@``, ``np.dot`` and ``np.linalg.norm`` of a flat array call BLAS, and OpenBLAS picks its
   kernels by processor (Haswell, Zen, SkylakeX, …), each summing in its own order.
 
 The functions here use only what gives the same bits everywhere: elementwise multiplication
 and division (IEEE, exactly rounded), ``math.pow`` (the C library's, as numpy's baseline loop),
-and ``np.einsum`` without ``optimize`` (numpy's own loops, never BLAS; ``np.sum`` and
-``np.einsum`` sum pairwise in the same order whatever the vector width).
-``tests/test_portable.py`` runs a sample under other BLAS kernels and with numpy's dispatch
-turned off and asserts the same bits.
+``np.einsum`` without ``optimize`` (numpy's own loops, not dispatched by processor, never BLAS)
+and ``np.sum`` (whose pairwise sums come out the same with numpy's AVX2 loops or without).
+``tests/test_portable.py`` runs a sample under other BLAS kernels and with numpy's dispatched
+loops turned off and asserts the same bits.
 """
 
 from __future__ import annotations
