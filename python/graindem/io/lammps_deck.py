@@ -68,6 +68,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graindem.portable import sphere_volumes
+
 _FLOAT = "{:.17g}"
 
 
@@ -253,7 +255,7 @@ def data_file(sim) -> str:
     w = sim.angular_velocity
     r = sim.radius
     m = sim.mass
-    density = m / (4.0 / 3.0 * np.pi * r**3)
+    density = m / sphere_volumes(r)
     n = len(r)
     lines = [
         "graindem scene (units si)",
