@@ -21,7 +21,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graindem.portable import cubes, dot, frobenius, outer_sum, sphere_volumes
+from graindem.portable import (
+    cubes,
+    dot,
+    frobenius,
+    outer_sum,
+    solve,
+    sphere_volumes,
+    symmetric_eigen,
+)
 
 HERE = Path(__file__).resolve().parent
 
@@ -114,3 +122,34 @@ def test_sums_without_blas_agree_with_numpy_to_round_off():
     assert abs(dot(x, y) - float(x @ y)) <= 2 * n * eps * float(np.abs(x) @ np.abs(y))
     m = rng.normal(size=(3, 3))
     assert frobenius(m) == pytest.approx(float(np.linalg.norm(m)), rel=2 * 9 * eps)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_jacobi_diagonalises_a_symmetric_matrix_to_round_off(seed):
+    """q is orthonormal and q diag(w) qᵀ rebuilds m, both to a few ε (backward stable:
+    Golub & Van Loan §8.5); the eigenvalues are LAPACK's to a few ε of the largest."""
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(3, 3))
+    m = np.eye(3) + 0.1 * (a + a.T) if seed % 2 else a + a.T
+    w, q = symmetric_eigen(m)
+    eps, big = np.finfo(float).eps, np.abs(m).max()
+    assert np.abs(q.T @ q - np.eye(3)).max() < 20 * eps
+    assert np.abs(q @ np.diag(w) @ q.T - m).max() < 20 * eps * big
+    assert np.abs(np.sort(w) - np.linalg.eigvalsh(m)).max() < 20 * eps * big
+
+
+def test_jacobi_of_a_diagonal_matrix_is_exact():
+    w, q = symmetric_eigen(np.diag([3.0, 1.0, 2.0]))
+    assert w.tolist() == [3.0, 1.0, 2.0] and np.array_equal(q, np.eye(3))
+
+
+def test_solve_matches_lapack_within_its_condition_and_refuses_a_singular_matrix():
+    """Partial pivoting is backward stable: |x − x_lapack| ≤ a few ε κ |x|."""
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3):
+        a, b = rng.normal(size=(n, n)) + 3 * np.eye(n), rng.normal(size=n)
+        x = solve(a, b)
+        bound = 20 * np.finfo(float).eps * np.linalg.cond(a) * np.abs(x).max()
+        assert np.abs(x - np.linalg.solve(a, b)).max() <= bound
+    with pytest.raises(ValueError, match="singular"):
+        solve(np.ones((2, 2)), np.ones(2))

@@ -29,6 +29,7 @@ import polars as pl
 from graindem import units as U
 from graindem.materials import Material
 from graindem.measure import Measurement, measure
+from graindem.portable import symmetric_eigen
 from graindem.simulation import Simulation
 from graindem.units import THESIS, UnitSystem
 
@@ -102,14 +103,13 @@ def velocity_gradient_for(box_map: np.ndarray, steps: int, dt: float) -> np.ndar
     """L [1/s] such that (I + L Δt)^steps = ``box_map`` (symmetric positive definite).
 
     The root of a diagonal map (every isotropic or axial phase) is taken axis by axis with the
-    C library's ``pow``, which gives the same bits on every processor
-    (:mod:`graindem.portable`); another map is diagonalised by ``numpy.linalg.eigh``, whose
-    LAPACK may round the last bits differently on another processor."""
+    C library's ``pow``; another map is diagonalised by Jacobi rotations in Python floats
+    (:func:`graindem.portable.symmetric_eigen`): the same bits on every processor."""
     m = 0.5 * (box_map + box_map.T)
     if np.count_nonzero(m - np.diag(np.diag(m))) == 0:
         w, q = np.diag(m), None
     else:
-        w, q = np.linalg.eigh(m)
+        w, q = symmetric_eigen(m)
     if w.min() <= 0:
         raise ValueError("box_map: must be positive definite")
     roots = np.array([math.pow(float(x), 1.0 / steps) for x in w])

@@ -36,7 +36,7 @@ import numpy as np
 import polars as pl
 
 from graindem.measure import Measurement, contact_stiffness, measure
-from graindem.portable import outer_sum
+from graindem.portable import outer_sum, solve
 from graindem.simulation import Simulation
 
 STRAIN_PER_CONTACT_TIME = 1e-3
@@ -188,7 +188,7 @@ def _newton_step(sim: Simulation, excess: np.ndarray, controlled: np.ndarray,
         strain[:] = 3.0 * excess[0] / float(np.sum(k))
     else:
         sub = np.ix_(controlled, controlled)
-        strain[controlled] = np.linalg.solve(k[sub], excess[controlled])
+        strain[controlled] = solve(k[sub], excess[controlled])
     density = float(np.sum(sim.mass)) / sim.volume
     crossing = sim.volume ** (1.0 / 3.0) * np.sqrt(density / shear)
     return strain, max(1, int(round(crossing / sim.dt)))
