@@ -75,7 +75,7 @@ def test_friction_sweep_quick_runs(tmp_path):
 def test_glass_rubber_quick_runs_every_sample_to_valid_measurements(tmp_path):
     """The quick mixtures (N = 256, the full 20000-step phases, rubber 0/35/100 % × three
     rubbers, ν ∈ {0.70, 0.66, 0.64}): every sample stored, every state relaxed and solved, and
-    at fixed ν the pressure falls with the rubber fraction (thesis Fig. 6.1a); about 35 s on
+    at fixed ν the pressure falls with the rubber fraction (thesis Fig. 6.1a); about 20 s on
     2 cores."""
     q = Study.load(EXAMPLES / "glass_rubber.toml").with_quick()
     result = Sweep(q, tmp_path).run(workers=2, progress=False)
