@@ -580,6 +580,23 @@ def test_a_sample_keeps_nothing_where_its_work_folder_has_no_home(tmp_path):
     assert not (tmp_path / "not here").exists()
 
 
+def test_work_that_cannot_be_kept_warns_and_the_sample_goes_on(tmp_path):
+    """A work folder that cannot be made (here a file stands where it would go; a read-only
+    mount does the same) costs the keeping, never the sample."""
+    from graindem.studies import progress
+    from graindem.studies.sweep import compute
+
+    def kept(sample):
+        return pl.DataFrame([progress.row(0, lambda: {"state": 1.0})])
+
+    work = tmp_path / "partial" / "key"
+    work.parent.mkdir(parents=True)
+    work.write_text("a file, not a folder")
+    with pytest.warns(RuntimeWarning, match="cannot be kept there"):
+        frame, error = compute(kept, Sweep(small_study(), tmp_path / "out").samples[0], work)
+    assert error is None and frame["state"].to_list() == [1.0]
+
+
 def test_progress_counts_each_preparation_and_probed_state_kept_or_stored(tmp_path,
                                                                             monkeypatch):
     """TINY has two samples of two states: 2 × (1 + 2) stages. Interrupted at its third probe

@@ -14,13 +14,13 @@ sample function keeps in the sample's work folder
 A rerun after Ctrl-C, a killed job or a lost worker finds them and runs only the rest; since
 the checkpoints are exact and every step deterministic, the sample's table is the one an
 uninterrupted run gives, bit for bit. The sweep deletes the folder once the sample is stored.
-Every file is written atomically, so a file under its final name is whole; one damaged later
-is computed again. A sample keeps its work only where the folder holding the work folder
-(``<out>/partial/<function>/``, which the sweep makes before it hands out samples) exists: on a
-Dask cluster whose workers share the sweep's file system, as a cluster on one machine or an HPC
-cluster's shared disk do, the samples keep their work there as local ones do, and a worker
-that does not see that folder keeps nothing rather than write one of the same name on its own
-disk.
+Every file is written atomically, so a file under its final name is whole; one damaged later is
+computed again, and one that cannot be written warns and is not kept. A sample keeps its work
+only where the folder holding the work folder (``<out>/partial/<function>/``, which the sweep
+makes before it hands out samples) exists: on a Dask cluster whose workers share the sweep's
+file system, as a cluster on one machine or an HPC cluster's shared disk do, the samples keep
+their work there as local ones do, and a worker that does not see that folder keeps nothing
+rather than write one of the same name on its own disk.
 
 A sample function of one's own may keep its work the same way, with :func:`states` and
 :func:`row`.
@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -72,11 +73,12 @@ def states(make: Callable[[], list[State]]) -> list[State]:
     if kept is not None:
         return kept
     made = make()
-    for k, (target, state, extra) in enumerate(made):
-        sim = restore(state) if isinstance(state, dict) else state
-        save_checkpoint(sim, folder / f"state{k}.npz",
-                        metadata={"target": target, "extra": extra})
-    write_text_atomic(folder / "states.json", json.dumps({"states": len(made)}) + "\n")
+    with _best_effort(folder):
+        for k, (target, state, extra) in enumerate(made):
+            sim = restore(state) if isinstance(state, dict) else state
+            save_checkpoint(sim, folder / f"state{k}.npz",
+                            metadata={"target": target, "extra": extra})
+        write_text_atomic(folder / "states.json", json.dumps({"states": len(made)}) + "\n")
     return made
 
 
@@ -93,8 +95,21 @@ def row(k: int, probe: Callable[[], dict]) -> dict:
         except (OSError, pl.exceptions.PolarsError):
             pass  # damaged since it was written whole: probed again
     made = probe()
-    write_atomic(path, pl.DataFrame([made]).write_parquet)
+    with _best_effort(folder):
+        write_atomic(path, pl.DataFrame([made]).write_parquet)
     return made
+
+
+@contextmanager
+def _best_effort(folder: Path) -> Iterator[None]:
+    """Keeping work must never make a sample fail: a write that fails (a full disk, a folder
+    the worker may see but not write, as a read-only mount of the output on a cluster's
+    compute nodes) warns, naming the folder, and the sample goes on keeping less."""
+    try:
+        yield
+    except OSError as e:
+        warnings.warn(f"{folder}: the sample's finished steps cannot be kept there ({e}); "
+                      "it goes on without them", RuntimeWarning, stacklevel=3)
 
 
 def stages_kept(folder: Path) -> int:
