@@ -15,7 +15,7 @@ of numpy are not:
   ``np.linalg.eigh`` and ``np.linalg.solve`` through LAPACK.
 
 The functions here use only what gives the same bits everywhere: elementwise multiplication
-and division (IEEE, exactly rounded), ``math.pow`` (the C library's, as numpy's baseline loop),
+and division (IEEE, exactly rounded), the C library's ``pow`` (as numpy's baseline loop),
 ``np.einsum`` without ``optimize`` (numpy's own loops, not dispatched by processor, never BLAS)
 and ``np.sum`` (whose pairwise sums come out the same with numpy's AVX2 loops or without).
 Small eigenproblems and linear systems (3 × 3 at most) are solved here in plain Python floats.
@@ -31,13 +31,15 @@ import math
 
 import numpy as np
 
+from graindem import _graindem
+
 
 def cubes(x) -> np.ndarray:
-    """x³ elementwise, by the C library's ``pow``: the bits numpy's baseline ``x**3`` gives, on
-    every processor."""
+    """x³ elementwise, by the C library's ``pow`` (in the engine's module, so that a measurement
+    of 10⁶ spheres does not loop in Python): the bits ``math.pow`` and numpy's baseline
+    ``x**3`` give, on every processor."""
     a = np.asarray(x, dtype=float)
-    return np.fromiter((math.pow(v, 3.0) for v in a.ravel()), dtype=float,
-                       count=a.size).reshape(a.shape)
+    return _graindem.cubes(np.ascontiguousarray(a.ravel())).reshape(a.shape)
 
 
 def sphere_volumes(radius) -> np.ndarray:

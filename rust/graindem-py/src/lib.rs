@@ -5,6 +5,7 @@ mod engine;
 mod errors;
 mod placement;
 
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 
@@ -26,11 +27,22 @@ fn core_round_trip_ns(py: Python<'_>, rounds: Option<&Bound<'_, PyAny>>) -> PyRe
         .map_err(|e| PyOSError::new_err(format!("core_round_trip_ns: {e}")))
 }
 
+/// x³ of each value of the 1-D float64 array `x`, by the C library's `pow` (`f64::powf` calls
+/// it): the bits of Python's `math.pow` and of numpy's baseline `x**3` on every processor, where
+/// numpy's AVX-512 loop differs in the last bit for some inputs (`graindem.portable`).
+#[pyfunction]
+fn cubes<'py>(py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let x = convert::scalars("x", x)?;
+    let cubed: Vec<f64> = py.detach(|| x.iter().map(|v| v.powf(3.0)).collect());
+    Ok(cubed.into_pyarray(py))
+}
+
 #[pymodule]
 fn _graindem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<engine::Engine>()?;
     m.add_class::<placement::RandomAddition>()?;
     m.add_function(wrap_pyfunction!(core_round_trip_ns, m)?)?;
+    m.add_function(wrap_pyfunction!(cubes, m)?)?;
     m.add(
         "InstabilityError",
         m.py().get_type::<errors::InstabilityError>(),
