@@ -565,17 +565,20 @@ def test_damaged_kept_work_is_computed_again_not_a_failure(tmp_path, monkeypatch
     assert sweep.run(workers=0, progress=False).table.equals(reference)
 
 
+def _one_kept_row(sample: Sample) -> pl.DataFrame:
+    """A sample function of one's own that keeps its single row as the built-in one does."""
+    from graindem.studies import progress
+
+    return pl.DataFrame([progress.row(0, lambda: {"state": 1.0})])
+
+
 def test_a_sample_keeps_nothing_where_its_work_folder_has_no_home(tmp_path):
     """As on a Dask worker that does not share the sweep's file system: the folder that would
     hold the work folder does not exist there, so nothing is written, and the sample runs."""
-    from graindem.studies import progress
     from graindem.studies.sweep import compute
 
-    def kept(sample):
-        return pl.DataFrame([progress.row(0, lambda: {"state": 1.0})])
-
     work = tmp_path / "not here" / "partial" / "key"
-    frame, error = compute(kept, Sweep(small_study(), tmp_path / "out").samples[0], work)
+    frame, error = compute(_one_kept_row, Sweep(small_study(), tmp_path / "out").samples[0], work)
     assert error is None and frame["state"].to_list() == [1.0]
     assert not (tmp_path / "not here").exists()
 
@@ -583,17 +586,14 @@ def test_a_sample_keeps_nothing_where_its_work_folder_has_no_home(tmp_path):
 def test_work_that_cannot_be_kept_warns_and_the_sample_goes_on(tmp_path):
     """A work folder that cannot be made (here a file stands where it would go; a read-only
     mount does the same) costs the keeping, never the sample."""
-    from graindem.studies import progress
     from graindem.studies.sweep import compute
-
-    def kept(sample):
-        return pl.DataFrame([progress.row(0, lambda: {"state": 1.0})])
 
     work = tmp_path / "partial" / "key"
     work.parent.mkdir(parents=True)
     work.write_text("a file, not a folder")
+    sample = Sweep(small_study(), tmp_path / "out").samples[0]
     with pytest.warns(RuntimeWarning, match="cannot be kept there"):
-        frame, error = compute(kept, Sweep(small_study(), tmp_path / "out").samples[0], work)
+        frame, error = compute(_one_kept_row, sample, work)
     assert error is None and frame["state"].to_list() == [1.0]
 
 
