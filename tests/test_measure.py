@@ -13,6 +13,7 @@ import pytest
 
 from graindem import LINEAR_GLASS
 from graindem.measure import (
+    balance,
     coordination,
     deviatoric_ratio,
     fabric_tensor,
@@ -142,3 +143,14 @@ def test_measure_needs_a_periodic_box():
     sim = Simulation(radius=[1e-3], position=[[0, 0, 0]], materials=[LINEAR_GLASS], dt=1e-8)
     with pytest.raises(ValueError, match="sim"):
         measure(sim)
+
+
+def test_balance_is_what_the_measurement_says_bit_for_bit(dense):
+    """A relaxation checks the cheap :func:`balance` instead of a full measurement; its values
+    must be the measurement's exactly, or the relaxation would stop at another step. The
+    packing still moves, spins (friction 0.3) and carries unbalanced forces."""
+    m, b = measure(dense), balance(dense)
+    assert m.dissipating_kinetic_energy > 0 and m.max_unbalanced_force > 0
+    for name in ("contact_count", "dissipating_kinetic_energy", "elastic_energy",
+                 "max_unbalanced_force", "unbalanced_force_ratio"):
+        assert getattr(b, name) == getattr(m, name), name

@@ -246,6 +246,34 @@ class Measurement:
         return row
 
 
+@dataclass(frozen=True)
+class Balance:
+    """What a relaxation criterion reads (:func:`graindem.protocols.relax.criterion_value`),
+    the same values under the same names as in :class:`Measurement`, at a fraction of its cost
+    (no stress, fabric or rattlers): a relaxation checks it every few hundred steps."""
+
+    contact_count: int
+    dissipating_kinetic_energy: float
+    elastic_energy: float
+    max_unbalanced_force: float
+    unbalanced_force_ratio: float
+
+
+def balance(sim: Simulation) -> Balance:
+    """The :class:`Balance` of ``sim`` at its current state."""
+    return _balance(sim, sim.contacts(), sim.energies(), sim.force)
+
+
+def _balance(sim: Simulation, c: dict, e: dict, force: np.ndarray) -> Balance:
+    return Balance(
+        contact_count=len(c["i"]),
+        dissipating_kinetic_energy=e["kinetic_translational"] + _spin_energy_in_contact(sim, c),
+        elastic_energy=e["elastic_normal"] + e["elastic_tangential"],
+        max_unbalanced_force=float(np.max(np.linalg.norm(force, axis=1))),
+        unbalanced_force_ratio=unbalanced_force_ratio(force, c),
+    )
+
+
 def _spin_energy_in_contact(sim: Simulation, contacts: dict) -> float:
     """Σ ½ I ω² over particles with at least one contact [J]."""
     w = sim.angular_velocity
@@ -275,7 +303,7 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
     fab = fabric_tensor(c, particle_volumes, volume)
     c_star, rattler_fraction = nonrattler_coordination(c["i"], c["j"], n, rattler_threshold(sim))
     e = sim.energies()
-    force = sim.force
+    b = _balance(sim, c, e, sim.force)
     overlap = c["overlap"]
     return Measurement(
         time=sim.time,
@@ -290,14 +318,14 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
         coordination=coordination(c["i"], c["j"], n),
         coordination_nonrattler=c_star,
         rattler_fraction=rattler_fraction,
-        contact_count=len(c["i"]),
+        contact_count=b.contact_count,
         kinetic_energy=e["kinetic_translational"] + e["kinetic_rotational"],
-        dissipating_kinetic_energy=e["kinetic_translational"] + _spin_energy_in_contact(sim, c),
-        elastic_energy=e["elastic_normal"] + e["elastic_tangential"],
+        dissipating_kinetic_energy=b.dissipating_kinetic_energy,
+        elastic_energy=b.elastic_energy,
         max_overlap=float(overlap.max()) if len(overlap) else 0.0,
         mean_overlap=float(overlap.mean()) if len(overlap) else 0.0,
         mean_normal_force=float(c["normal_force"].mean()) if len(overlap) else 0.0,
-        max_unbalanced_force=float(np.max(np.linalg.norm(force, axis=1))),
-        unbalanced_force_ratio=unbalanced_force_ratio(force, c),
+        max_unbalanced_force=b.max_unbalanced_force,
+        unbalanced_force_ratio=b.unbalanced_force_ratio,
         mean_radius=float(radius.mean()),
     )

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graindem.measure import Measurement, contact_stiffness, measure
+from graindem.measure import Balance, Measurement, balance, contact_stiffness, measure
 from graindem.simulation import Simulation
 
 CRITERIA = {"kinetic": 1e-8, "force": 1e-4}
@@ -75,7 +75,7 @@ DAMPING_RATE_FRACTION = 0.01
 """γ_b/(2m̄) as a fraction of the mean contact frequency ω_c, see :func:`relaxation_damping`."""
 
 
-def criterion_value(m: Measurement, n: int, criterion: str, *,
+def criterion_value(m: Measurement | Balance, n: int, criterion: str, *,
                     reference_energy: float | None = None,
                     reference_force: float | None = None) -> float:
     """The value of ``criterion`` for measurement ``m`` of ``n`` particles: (E_kin/N)/(E/M) with
@@ -148,13 +148,13 @@ def relax(
     passes = 0
     try:
         while True:
-            m = measure(sim)
-            value = criterion_value(m, sim.n, criterion, reference_energy=reference_energy,
+            value = criterion_value(balance(sim), sim.n, criterion,
+                                    reference_energy=reference_energy,
                                     reference_force=reference_force)
             passes = passes + 1 if value < threshold and steps >= first else 0
             if (passes >= needed and steps >= min_steps) or steps >= max_steps:
                 return RelaxReport(criterion, float(threshold), float(value),
-                                   bool(value < threshold), steps, m)
+                                   bool(value < threshold), steps, measure(sim))
             n = min(check_every, max_steps - steps)
             sim.run(n)
             steps += n
