@@ -44,6 +44,7 @@ import numpy as np
 from graindem import _graindem
 from graindem.limits import check_fits
 from graindem.materials import Material
+from graindem.measure import volume_fraction
 from graindem.portable import cubes, sphere_volumes
 from graindem.simulation import Simulation
 
@@ -85,7 +86,7 @@ class Sample:
     @property
     def volume_fraction(self) -> float:
         """ν = Σ 4/3 π r³ / V (eq. 5.1)."""
-        return float(np.sum(sphere_volumes(self.radius)) / self.volume)
+        return volume_fraction(sphere_volumes(self.radius), self.volume)
 
     @property
     def mean_radius(self) -> float:

@@ -267,8 +267,8 @@ class Sweep:
             remove_stale_temporaries(self.out)
             remove_stale_temporaries(self.results_dir)
             todo = self.pending()
-            keys = {s.key for s in self.samples}
-            reused = len(keys) - len(todo)
+            total = len(self.unique())
+            reused = total - len(todo)
             failed: dict[str, str] = {}
             self._work_folder().mkdir(parents=True, exist_ok=True)
             outcomes = (self._dask(todo, scheduler) if scheduler is not None
@@ -288,7 +288,7 @@ class Sweep:
                         bar.refresh()
             except KeyboardInterrupt:
                 raise SweepInterrupted(self._tabulate(computed, reused, failed),
-                                       len(keys)) from None
+                                       total) from None
             result = self._tabulate(computed, reused, failed)
         if failed:
             raise SweepError(result)
