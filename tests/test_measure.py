@@ -20,8 +20,10 @@ from graindem.measure import (
     kinetic_stress,
     measure,
     nonrattler_coordination,
+    rattler_threshold,
     rattlers,
     stress_tensor,
+    unbalanced_force_ratio,
     volume_fraction,
 )
 from graindem.packing import fcc_crystal, random_sample
@@ -154,3 +156,55 @@ def test_balance_is_what_the_measurement_says_bit_for_bit(dense):
     for name in ("contact_count", "dissipating_kinetic_energy", "elastic_energy",
                  "max_unbalanced_force", "unbalanced_force_ratio"):
         assert getattr(b, name) == getattr(m, name), name
+
+
+def test_measure_is_the_functions_of_the_exported_contacts_bit_for_bit(dense):
+    """:func:`measure` takes its sums over contacts in the engine (no per-contact export); they
+    must be what the functions above give on :meth:`Simulation.contacts` exactly — the same
+    IEEE operations in the same order — since the pressure steers the servo and the
+    target-pressure search, and a last-bit change there is another trajectory. The ~1500
+    contacts take numpy's pairwise means through several levels of its recursion."""
+    c, v = dense.contacts(), dense.volume
+    pv = sphere_volumes(dense.radius)
+    assert len(c["i"]) > 1000
+    m = measure(dense)
+    assert np.array_equal(np.array(m.stress), stress_tensor(c, v))
+    assert np.array_equal(np.array(m.fabric), fabric_tensor(c, pv, v))
+    threshold = rattler_threshold(dense)
+    c_star, fraction = nonrattler_coordination(c["i"], c["j"], dense.n, threshold)
+    assert fraction > 0
+    assert (m.coordination_nonrattler, m.rattler_fraction) == (c_star, fraction)
+    assert m.coordination == coordination(c["i"], c["j"], dense.n)
+    assert m.max_overlap == c["overlap"].max()
+    assert m.mean_overlap == c["overlap"].mean()
+    assert m.mean_normal_force == c["normal_force"].mean()
+    assert m.unbalanced_force_ratio == unbalanced_force_ratio(dense.force, c)
+
+
+@pytest.mark.parametrize("min_contacts", [0, 2, 4, 7])
+def test_the_engine_removes_the_same_rattlers(dense, min_contacts):
+    c = dense.contacts()
+    mask, kept = dense.rattlers(min_contacts)
+    expected = rattlers(c["i"], c["j"], dense.n, min_contacts)
+    assert np.array_equal(mask, expected)
+    assert kept == int((~(expected[c["i"]] | expected[c["j"]])).sum())
+
+
+def test_contact_sums_name_their_bad_input(dense):
+    with pytest.raises(ValueError, match="particle_volume"):
+        dense.contact_sums(np.ones(dense.n - 1))
+    for bad in (-1, True, 2.5):
+        with pytest.raises(ValueError, match="min_contacts"):
+            dense.rattlers(bad)
+
+
+def test_contact_sums_of_a_gas_are_zero():
+    s = random_sample(50, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=2,
+                      volume_fraction=0.05)
+    sim = s.simulation(law="linear", dt=1e-8)
+    sums = sim.contact_sums()
+    assert sums["count"] == 0 and not sums["contact_numbers"].any()
+    assert not sums["branch_force"].any() and not sums["fabric"].any()
+    assert sums["max_overlap"] == sums["mean_overlap"] == sums["mean_abs_normal_force"] == 0.0
+    m = measure(sim)
+    assert (m.pressure, m.coordination_nonrattler, m.rattler_fraction) == (0.0, 0.0, 1.0)

@@ -37,3 +37,12 @@ def test_thesis_viscosity_conversion_gives_the_code_values():
         assert U.hertz_viscosity_from_thesis(printed) == pytest.approx(code, rel=2e-3)
         assert THESIS.to_engine(printed, U.THESIS_HERTZ_VISCOSITY) == pytest.approx(code, rel=2e-3)
     assert np.isclose(THESIS.scale(U.HERTZ_VISCOSITY), 1.0)
+
+
+def test_conversion_in_place_gives_the_same_bits_over_the_array():
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(1000, 3)) * 10.0 ** rng.integers(-20, 20, size=(1000, 3))
+    expected = THESIS.to_si(a, U.FORCE)
+    b = a.copy()
+    out = THESIS.to_si_in_place(b, U.FORCE)
+    assert out is b and np.array_equal(b, expected) and not np.array_equal(a, b)

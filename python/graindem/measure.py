@@ -17,7 +17,8 @@ tested on hand-made contacts; :func:`measure` gathers them all from a
   hold a frictionless sphere in equilibrium), or fewer than 2 when the scene has friction (a
   sphere with one contact carries no force at equilibrium; two opposite frictional contacts can
   hold it), are removed, their contacts with them, and the test repeated until no particle is
-  removed. The linear response leaves out the same spheres (``response/network.rs``);
+  removed. The engine (``rattlers.rs``) finds them for :func:`measure` and the linear
+  response;
 - volume fraction ν = Σ 4/3 π r³ / V (eq. 5.1);
 - the normal stiffness df_n/dδ of each contact (linear k, Hertz (3/2) k_H δ^½);
 - energies (kinetic, elastic), largest and mean overlap, contact count, and the unbalanced-force
@@ -141,10 +142,14 @@ def nonrattler_coordination(i: np.ndarray, j: np.ndarray, n: int,
     i = np.asarray(i, dtype=np.int64)
     j = np.asarray(j, dtype=np.int64)
     r = rattlers(i, j, n, min_contacts)
-    keep = ~(r[i] | r[j])
-    mobile = n - int(r.sum())
-    c = 2.0 * int(keep.sum()) / mobile if mobile else 0.0
-    return c, float(r.mean())
+    return _without_rattlers(r, int((~(r[i] | r[j])).sum()))
+
+
+def _without_rattlers(rattler: np.ndarray, kept_contacts: int) -> tuple[float, float]:
+    """(C*, rattler fraction) of a rattler mask and the number of contacts between the others."""
+    mobile = len(rattler) - int(rattler.sum())
+    c = 2.0 * kept_contacts / mobile if mobile else 0.0
+    return c, float(rattler.mean())
 
 
 def volume_fraction(particle_volumes: np.ndarray, volume: float) -> float:
@@ -155,11 +160,18 @@ def volume_fraction(particle_volumes: np.ndarray, volume: float) -> float:
 
 def unbalanced_force_ratio(force: np.ndarray, contacts: dict) -> float:
     """max_i |F_i| / ⟨|f_n|⟩ over contacts; inf when there is a force but no contact."""
-    fmax = float(np.max(np.linalg.norm(force, axis=1))) if len(force) else 0.0
     fn = np.abs(np.asarray(contacts["normal_force"], dtype=float))
-    if len(fn) == 0 or fn.mean() == 0:
-        return 0.0 if fmax == 0 else float("inf")
-    return fmax / float(fn.mean())
+    return _force_ratio(_largest_force(force), float(fn.mean()) if len(fn) else 0.0)
+
+
+def _largest_force(force: np.ndarray) -> float:
+    return float(np.max(np.linalg.norm(force, axis=1))) if len(force) else 0.0
+
+
+def _force_ratio(largest: float, mean_abs_normal_force: float) -> float:
+    if mean_abs_normal_force == 0:
+        return 0.0 if largest == 0 else float("inf")
+    return largest / mean_abs_normal_force
 
 
 def contact_stiffness(sim: Simulation) -> np.ndarray:
@@ -261,26 +273,27 @@ class Balance:
 
 def balance(sim: Simulation) -> Balance:
     """The :class:`Balance` of ``sim`` at its current state."""
-    return _balance(sim, sim.contacts(), sim.energies(), sim.force)
+    return _balance(sim, sim.contact_sums(), sim.energies(), sim.force)
 
 
-def _balance(sim: Simulation, c: dict, e: dict, force: np.ndarray) -> Balance:
+def _balance(sim: Simulation, sums: dict, e: dict, force: np.ndarray) -> Balance:
+    largest = _largest_force(force)
     return Balance(
-        contact_count=len(c["i"]),
-        dissipating_kinetic_energy=e["kinetic_translational"] + _spin_energy_in_contact(sim, c),
+        contact_count=sums["count"],
+        dissipating_kinetic_energy=e["kinetic_translational"]
+        + _spin_energy_in_contact(sim, sums["contact_numbers"] > 0),
         elastic_energy=e["elastic_normal"] + e["elastic_tangential"],
-        max_unbalanced_force=float(np.max(np.linalg.norm(force, axis=1))),
-        unbalanced_force_ratio=unbalanced_force_ratio(force, c),
+        max_unbalanced_force=largest,
+        unbalanced_force_ratio=_force_ratio(largest, sums["mean_abs_normal_force"]),
     )
 
 
-def _spin_energy_in_contact(sim: Simulation, contacts: dict) -> float:
-    """Σ ½ I ω² over particles with at least one contact [J]."""
+def _spin_energy_in_contact(sim: Simulation, touching: np.ndarray) -> float:
+    """Σ ½ I ω² over the ``touching`` particles (at least one contact) [J]."""
     w = sim.angular_velocity
     if not np.any(w):
         return 0.0
     inertia = sim.units.to_si(sim._engine.inertia, U.INERTIA)
-    touching = contact_numbers(contacts["i"], contacts["j"], sim.n) > 0
     return float(0.5 * np.sum(inertia[touching] * np.einsum("ij,ij->i", w, w)[touching]))
 
 
@@ -289,22 +302,22 @@ def _tuple(m: np.ndarray) -> tuple[tuple[float, ...], ...]:
 
 
 def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measurement:
-    """All measurements of a periodic ``sim`` at its current state."""
+    """All measurements of a periodic ``sim`` at its current state. The sums over contacts are
+    taken in the engine (:meth:`Simulation.contact_sums`, the same bits as the functions above
+    give on :meth:`Simulation.contacts`), so a measurement exports no per-contact array."""
     volume = sim.volume
     if volume is None:
         raise ValueError("sim: measurements need a periodic box")
-    c = sim.contacts()
     radius = sim.radius
-    n = sim.n
-    sigma = stress_tensor(c, volume)
+    particle_volumes = sphere_volumes(radius)
+    sums = sim.contact_sums(particle_volumes)
+    sigma = sums["branch_force"] / volume
     if kinetic_stress_part:
         sigma = sigma + kinetic_stress(sim.mass, sim.velocity, volume)
-    particle_volumes = sphere_volumes(radius)
-    fab = fabric_tensor(c, particle_volumes, volume)
-    c_star, rattler_fraction = nonrattler_coordination(c["i"], c["j"], n, rattler_threshold(sim))
+    fab = sums["fabric"] / volume
+    c_star, rattler_fraction = _without_rattlers(*sim.rattlers(rattler_threshold(sim)))
     e = sim.energies()
-    b = _balance(sim, c, e, sim.force)
-    overlap = c["overlap"]
+    b = _balance(sim, sums, e, sim.force)
     return Measurement(
         time=sim.time,
         step=sim.step,
@@ -315,16 +328,16 @@ def measure(sim: Simulation, *, kinetic_stress_part: bool = False) -> Measuremen
         stress_asymmetry=asymmetry(sigma),
         fabric=_tuple(fab),
         fabric_trace=float(np.trace(fab)),
-        coordination=coordination(c["i"], c["j"], n),
+        coordination=2.0 * b.contact_count / sim.n,
         coordination_nonrattler=c_star,
         rattler_fraction=rattler_fraction,
         contact_count=b.contact_count,
         kinetic_energy=e["kinetic_translational"] + e["kinetic_rotational"],
         dissipating_kinetic_energy=b.dissipating_kinetic_energy,
         elastic_energy=b.elastic_energy,
-        max_overlap=float(overlap.max()) if len(overlap) else 0.0,
-        mean_overlap=float(overlap.mean()) if len(overlap) else 0.0,
-        mean_normal_force=float(c["normal_force"].mean()) if len(overlap) else 0.0,
+        max_overlap=sums["max_overlap"],
+        mean_overlap=sums["mean_overlap"],
+        mean_normal_force=sums["mean_normal_force"],
         max_unbalanced_force=b.max_unbalanced_force,
         unbalanced_force_ratio=b.unbalanced_force_ratio,
         mean_radius=float(radius.mean()),

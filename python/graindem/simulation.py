@@ -27,7 +27,7 @@ from graindem import _graindem
 from graindem import units as U
 from graindem.limits import check_scene
 from graindem.materials import Material, pair_parameters
-from graindem.portable import cubes
+from graindem.portable import cubes, sphere_volumes
 from graindem.units import THESIS, UnitSystem
 
 InstabilityError = _graindem.InstabilityError
@@ -627,16 +627,42 @@ class Simulation:
         branch (K,3) [m], force on i (K,3) [N], spring ξ (K,3) [m]."""
         self._ensure_forces()
         c = self._engine.contacts()
-        u = self.units
+        si = self.units.to_si_in_place
         return {
             "i": c["i"],
             "j": c["j"],
-            "overlap": u.to_si(c["overlap"], U.LENGTH),
-            "normal_force": u.to_si(c["normal_force"], U.FORCE),
-            "branch": u.to_si(c["branch"], U.LENGTH),
-            "force": u.to_si(c["force"], U.FORCE),
-            "spring": u.to_si(c["spring"], U.LENGTH),
+            "overlap": si(c["overlap"], U.LENGTH),
+            "normal_force": si(c["normal_force"], U.FORCE),
+            "branch": si(c["branch"], U.LENGTH),
+            "force": si(c["force"], U.FORCE),
+            "spring": si(c["spring"], U.LENGTH),
         }
+
+    def contact_sums(self, particle_volumes: np.ndarray | None = None) -> dict:
+        """What a measurement sums over the contacts, taken in the engine without exporting them
+        (thesis §5.2): ``count``; ``branch_force`` Σ l ⊗ f (3×3) [N·m] (V σ, eq. 5.4);
+        ``fabric`` Σ (V_i + V_j) n ⊗ n (3×3) [m³] (V F, eq. 5.6) with ``particle_volumes``
+        [m³] (default: :func:`graindem.portable.sphere_volumes` of the radii);
+        ``max_overlap``, ``mean_overlap`` [m]; ``mean_normal_force`` and
+        ``mean_abs_normal_force`` [N]; ``contact_numbers`` per particle. Each equals, bit for
+        bit, what numpy gives from :meth:`contacts` by the formulas of :mod:`graindem.measure`.
+        """
+        self._ensure_forces()
+        if particle_volumes is None:
+            particle_volumes = sphere_volumes(self.radius)
+        u = self.units
+        return self._engine.contact_sums(u.scale(U.LENGTH), u.scale(U.FORCE),
+                                         np.ascontiguousarray(particle_volumes, dtype=float))
+
+    def rattlers(self, min_contacts: int) -> tuple[np.ndarray, int]:
+        """The rattlers of the current contacts — particles left with fewer than
+        ``min_contacts`` when such particles and their contacts are removed recursively — as a
+        boolean array, and the number of contacts between the others."""
+        if isinstance(min_contacts, bool) or not isinstance(min_contacts, int | np.integer) \
+                or min_contacts < 0:
+            raise ValueError(f"min_contacts: = {min_contacts!r} must be an integer >= 0")
+        self._ensure_forces()
+        return self._engine.rattlers(int(min_contacts))
 
     def stress(self, *, kinetic: bool = False) -> np.ndarray | None:
         """Stress tensor σ = (1/V) Σ_c l ⊗ f [Pa] (eq. 5.4), compression positive; with

@@ -105,6 +105,14 @@ class UnitSystem:
         with np.errstate(over="ignore"):
             return value / self.scale(dim)
 
+    def to_si_in_place(self, array: np.ndarray, dim: Dimension) -> np.ndarray:
+        """:meth:`to_si` of a float array that nothing else holds, written over it: the same
+        bits without a second array (an export of 10⁴ contacts spends more on fresh pages
+        than on the division)."""
+        with np.errstate(over="ignore"):
+            array /= self.scale(dim)
+        return array
+
 
 def hertz_viscosity_from_thesis(value: float) -> float:
     """η_H in kg/(m·s) from a thesis table value in kg/(√m·s): value / sqrt(1 mm).

@@ -31,8 +31,13 @@ fn residual_dict<'py>(py: Python<'py>, r: &Residual) -> PyResult<Bound<'py, PyDi
 }
 
 fn to_array2<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
-    let flat: Vec<f64> = v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect();
-    Array2::from_shape_vec((v.len(), 3), flat)
+    flat_to_array2(py, v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect())
+}
+
+/// An (n, 3) array of a flat vector of 3n values, moved into numpy without a copy.
+fn flat_to_array2<'py>(py: Python<'py>, flat: Vec<f64>) -> Bound<'py, PyArray2<f64>> {
+    let rows = flat.len() / 3;
+    Array2::from_shape_vec((rows, 3), flat)
         .expect("length is 3·N by construction")
         .into_pyarray(py)
 }
@@ -518,33 +523,73 @@ impl Engine {
         Ok(d)
     }
 
-    /// The overlapping pairs of the last force evaluation, as arrays.
+    /// The overlapping pairs of the last force evaluation, as arrays, filled in one pass.
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let c = measure::contacts(&self.sim);
+        let records = measure::contacts(&self.sim);
+        let k = records.len();
+        let (mut i, mut j) = (Vec::with_capacity(k), Vec::with_capacity(k));
+        let (mut overlap, mut normal_force) = (Vec::with_capacity(k), Vec::with_capacity(k));
+        let mut branch = Vec::with_capacity(3 * k);
+        let mut force = Vec::with_capacity(3 * k);
+        let mut spring = Vec::with_capacity(3 * k);
+        for c in records {
+            i.push(c.i);
+            j.push(c.j);
+            overlap.push(c.overlap);
+            normal_force.push(c.normal_force);
+            branch.extend_from_slice(c.branch.as_slice());
+            force.extend_from_slice(c.force.as_slice());
+            spring.extend_from_slice(c.spring.as_slice());
+        }
         let d = PyDict::new(py);
-        d.set_item("i", to_array1(py, c.iter().map(|c| c.i).collect()))?;
-        d.set_item("j", to_array1(py, c.iter().map(|c| c.j).collect()))?;
-        d.set_item(
-            "overlap",
-            to_array1(py, c.iter().map(|c| c.overlap).collect()),
-        )?;
-        d.set_item(
-            "normal_force",
-            to_array1(py, c.iter().map(|c| c.normal_force).collect()),
-        )?;
-        d.set_item(
-            "branch",
-            to_array2(py, &c.iter().map(|c| c.branch).collect::<Vec<_>>()),
-        )?;
-        d.set_item(
-            "force",
-            to_array2(py, &c.iter().map(|c| c.force).collect::<Vec<_>>()),
-        )?;
-        d.set_item(
-            "spring",
-            to_array2(py, &c.iter().map(|c| c.spring).collect::<Vec<_>>()),
-        )?;
+        d.set_item("i", to_array1(py, i))?;
+        d.set_item("j", to_array1(py, j))?;
+        d.set_item("overlap", to_array1(py, overlap))?;
+        d.set_item("normal_force", to_array1(py, normal_force))?;
+        d.set_item("branch", flat_to_array2(py, branch))?;
+        d.set_item("force", flat_to_array2(py, force))?;
+        d.set_item("spring", flat_to_array2(py, spring))?;
         Ok(d)
+    }
+
+    /// The sums a measurement takes over the contacts (`graindem::measure::contact_sums`), each
+    /// value divided by its scale first (the Python side's SI): a dict of the 3×3
+    /// `branch_force` and `fabric`, the count, the overlap and normal-force statistics and the
+    /// contacts per particle.
+    fn contact_sums<'py>(
+        &self,
+        py: Python<'py>,
+        length_scale: f64,
+        force_scale: f64,
+        particle_volume: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let volume = convert::scalars("particle_volume", particle_volume)?;
+        let scales = measure::Scales {
+            length: length_scale,
+            force: force_scale,
+        };
+        let s = measure::contact_sums(&self.sim, scales, &volume).map_err(to_py)?;
+        let d = PyDict::new(py);
+        d.set_item("count", s.count)?;
+        d.set_item("branch_force", to_matrix(py, &s.branch_force))?;
+        d.set_item("fabric", to_matrix(py, &s.fabric))?;
+        d.set_item("max_overlap", s.max_overlap)?;
+        d.set_item("mean_overlap", s.mean_overlap)?;
+        d.set_item("mean_normal_force", s.mean_normal_force)?;
+        d.set_item("mean_abs_normal_force", s.mean_abs_normal_force)?;
+        d.set_item("contact_numbers", to_array1(py, s.contact_numbers))?;
+        Ok(d)
+    }
+
+    /// The rattlers of the current contacts for a threshold of `min_contacts`
+    /// (`graindem::rattlers`): a boolean array, and the number of contacts between the others.
+    fn rattlers<'py>(
+        &self,
+        py: Python<'py>,
+        min_contacts: usize,
+    ) -> (Bound<'py, PyArray1<bool>>, usize) {
+        let (rattler, kept) = measure::rattlers(&self.sim, min_contacts);
+        (to_array1(py, rattler), kept)
     }
 
     /// Contact stress (1/V) Σ l ⊗ f, or None in an open domain.

@@ -34,6 +34,7 @@ pub mod neighbor;
 pub mod particles;
 pub mod periodic_box;
 pub mod placement;
+pub mod rattlers;
 pub mod reduce;
 mod region;
 pub mod response;

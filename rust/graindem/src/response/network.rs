@@ -16,11 +16,8 @@
 //! whose every pair has μ_s = 0 responds as a frictionless one, with or without a tangential
 //! law.
 //!
-//! Rattlers: a frictionless sphere needs at least d + 1 = 4 contacts to be held in three
-//! dimensions, a frictional one at least 2 (a sphere with one contact carries no force at
-//! equilibrium and can roll and spin freely). Particles below that count are removed together
-//! with their contacts, repeatedly, since a removal lowers the count of the neighbours; what is
-//! left is the load-bearing network.
+//! Rattlers ([`crate::rattlers`]: fewer than 4 contacts without friction, 2 with) are removed
+//! with their contacts, repeatedly; what is left is the load-bearing network.
 
 use crate::contact::tangential::rotate_into_plane;
 use crate::contact::{
@@ -30,6 +27,7 @@ use crate::contact::{
 use crate::error::{invalid, Result};
 use crate::math::Vec3;
 use crate::periodic_box::Boundary;
+use crate::rattlers::rattlers;
 use crate::simulation::Simulation;
 
 /// Relative distance below the Coulomb limit μ_s f_n at which a contact counts as sliding.
@@ -163,7 +161,8 @@ impl Network {
                 });
             }
         }
-        let (node, removed) = remove_rattlers(p.len(), &contacts, if rotation { 2 } else { 4 });
+        let pairs: Vec<(u32, u32)> = contacts.iter().map(|c| (c.i as u32, c.j as u32)).collect();
+        let (node, removed) = numbered(&rattlers(p.len(), &pairs, if rotation { 2 } else { 4 }));
         contacts.retain(|c| node[c.i].is_some() && node[c.j].is_some());
         Ok(Network {
             contacts,
@@ -200,85 +199,19 @@ pub fn frictional(sim: &Simulation) -> bool {
         })
 }
 
-/// Removes particles with fewer than `z_min` contacts, repeatedly; returns each particle's index
-/// among the retained ones (or `None`) and the removed particles.
-fn remove_rattlers(
-    n: usize,
-    contacts: &[NetworkContact],
-    z_min: usize,
-) -> (Vec<Option<u32>>, Vec<u32>) {
-    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for c in contacts {
-        neighbours[c.i].push(c.j);
-        neighbours[c.j].push(c.i);
-    }
-    let mut count: Vec<usize> = neighbours.iter().map(Vec::len).collect();
-    let mut alive = vec![true; n];
-    let mut queue: Vec<usize> = (0..n).filter(|&p| count[p] < z_min).collect();
-    while let Some(p) = queue.pop() {
-        if !alive[p] {
-            continue;
-        }
-        alive[p] = false;
-        for &q in &neighbours[p] {
-            if alive[q] {
-                count[q] -= 1;
-                if count[q] < z_min {
-                    queue.push(q);
-                }
-            }
-        }
-    }
-    let mut node = vec![None; n];
+/// Per particle its index among those kept (`None` for a rattler), and the rattlers in
+/// increasing order.
+fn numbered(rattler: &[bool]) -> (Vec<Option<u32>>, Vec<u32>) {
+    let mut node = vec![None; rattler.len()];
     let mut removed = Vec::new();
     let mut next = 0u32;
-    for p in 0..n {
-        if alive[p] {
+    for (p, &r) in rattler.iter().enumerate() {
+        if r {
+            removed.push(p as u32);
+        } else {
             node[p] = Some(next);
             next += 1;
-        } else {
-            removed.push(p as u32);
         }
     }
     (node, removed)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn contact(i: usize, j: usize) -> NetworkContact {
-        NetworkContact {
-            i,
-            j,
-            branch: Vec3::new(1.0, 0.0, 0.0),
-            normal_force: 1.0,
-            normal_stiffness: 1.0,
-            tangential_force: Vec3::zeros(),
-            tangential_stiffness: 0.0,
-            tangential_log_slope: 0.0,
-            at_coulomb_limit: false,
-        }
-    }
-
-    #[test]
-    fn rattlers_are_removed_recursively() {
-        // A complete graph on 0..5 (4 contacts each); particle 5 touches 0, 1, 2 and 6 (four
-        // contacts), particle 6 touches 5 alone, 7 nothing. 6 and 7 go first, which leaves 5
-        // with three contacts: it goes too, and 0..5 keep their four.
-        let mut c = Vec::new();
-        for a in 0..5 {
-            for b in (a + 1)..5 {
-                c.push(contact(a, b));
-            }
-        }
-        for a in 0..3 {
-            c.push(contact(a, 5));
-        }
-        c.push(contact(5, 6));
-        let (node, removed) = remove_rattlers(8, &c, 4);
-        assert_eq!(removed, vec![5, 6, 7]);
-        assert_eq!(node[4], Some(4));
-        assert_eq!(node[5], None);
-    }
 }
