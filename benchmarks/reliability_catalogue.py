@@ -102,6 +102,8 @@ CASES: list[tuple[str, str, object]] = [
     ("max_overlap_fraction", "1e-12 (any contact trips it)", 1e-12),
     ("background_damping", "-0.1", -0.1),
     ("background_damping", "nan", NAN),
+    ("rotational_damping", "-1e-9", -1e-9),
+    ("rotational_damping", "inf", INF),
     ("skin", "-1e-4", -1e-4),
     ("skin", "1e300", 1e300),
     ("law", "'LINEAR'", "LINEAR"),

@@ -82,6 +82,7 @@ SIMULATION_CASES = {
     "NaN box": (dict(box=[1.0, NAN, 1.0]), "box"),
     "box narrower than twice the interaction range": (dict(box=[4e-3, 4e-3, 4e-3]), "box"),
     "negative background damping": (dict(background_damping=-0.1), "background_damping"),
+    "NaN rotational damping": (dict(rotational_damping=NAN), "rotational_damping"),
     "negative skin": (dict(skin=-1e-4), "skin"),
     "NaN gravity": (dict(gravity=[0, 0, NAN]), "gravity"),
     "negative threads": (dict(threads=-1), "threads"),
@@ -130,6 +131,7 @@ def test_setters_and_runs_refuse_bad_values_by_name():
     refused(assign("dt", 0.0), "dt")
     refused(assign("dt", -1.0), "dt")
     refused(assign("background_damping", -1.0), "background_damping")
+    refused(assign("rotational_damping", -1.0), "rotational_damping")
     refused(assign("position", [[0, 0, 0], [NAN, 0, 0]]), "position[1][0]")
     refused(assign("position", [[0, 0, 0]]), "position")
     refused(assign("velocity", [[0, 0, INF], [0, 0, 0]]), "velocity[0][2]")
@@ -254,6 +256,7 @@ def test_native_engine_methods_refuse_bad_values_by_name():
     refused(lambda: e.deform_box_to(np.eye(3) * 50.0), "box")
     refused(lambda: setattr(e, "dt", 0.0), "dt")
     refused(lambda: setattr(e, "background_damping", -1.0), "background_damping")
+    refused(lambda: setattr(e, "rotational_damping", NAN), "rotational_damping")
     state = e.export_state()
     refused(lambda: e.import_state({k: v for k, v in state.items() if k != "velocity"}),
             "velocity")

@@ -84,6 +84,7 @@ def test_a_frictional_packing_in_a_deforming_box_restarts_bit_for_bit(tmp_path):
         sim.velocity_gradient = [[-100.0, 400.0, 0.0], [0.0, -50.0, 60.0], [30.0, 0.0, -80.0]]
         sim.dt = 0.8e-8          # setters before the checkpoint must be saved too
         sim.background_damping = 0.2
+        sim.rotational_damping = 3e-9
 
     sim, restarted, builds, springs = restart_matches(periodic_packing, prepare, 1500, 1500,
                                                       tmp_path, threads=1)
@@ -93,6 +94,7 @@ def test_a_frictional_packing_in_a_deforming_box_restarts_bit_for_bit(tmp_path):
     assert springs > 300
     assert not np.array_equal(sim.box, np.diag([SIDE * SPACING] * 3))
     assert restarted.dt == sim.dt and restarted.background_damping == sim.background_damping
+    assert restarted.rotational_damping == sim.rotational_damping
     assert final_state(restarted) == final_state(sim)
 
 

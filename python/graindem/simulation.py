@@ -183,6 +183,8 @@ class Simulation:
         dt: time step [s].
         integrator: 'velocity_verlet', 'velocity_verlet_predicted' or 'symplectic_euler'.
         background_damping: γ_b [kg/s] on the velocity relative to the affine field (§3.2.5).
+        rotational_damping: γ_rot [kg·m²/s], a torque −γ_rot ω on every particle (0, as in the
+            thesis, whose background damping acts on translation alone).
         gravity: [m/s²].
         box: None (open space), three edge lengths, or a (3, 3) matrix whose columns are the box
             vectors [m]: a periodic box.
@@ -214,6 +216,7 @@ class Simulation:
         attraction: str = "allowed",
         integrator: str = "velocity_verlet",
         background_damping: float = 0.0,
+        rotational_damping: float = 0.0,
         gravity=(0.0, 0.0, 0.0),
         box=None,
         skin: float | None = None,
@@ -276,6 +279,7 @@ class Simulation:
             raise ValueError(f"fixed: has dtype {fx.dtype}, expected bool flags (or 0/1)")
         dt = _positive("dt", dt)
         background_damping = _non_negative("background_damping", background_damping)
+        rotational_damping = _non_negative("rotational_damping", rotational_damping)
         max_overlap_fraction = _positive("max_overlap_fraction", max_overlap_fraction)
         _choice("law", law, ("linear", "hertz", None))
         if tangential is None:
@@ -324,7 +328,7 @@ class Simulation:
             dt=u.to_engine(dt, U.TIME),
             integrator=integrator,
             background_damping=u.to_engine(background_damping, U.DAMPING),
-            rotational_damping=0.0,
+            rotational_damping=u.to_engine(rotational_damping, U.ROTATIONAL_DAMPING),
             gravity=list(u.to_engine(g, U.ACCELERATION)),
             box_matrix=None if h is None else u.to_engine(h, U.LENGTH),
             skin=u.to_engine(skin, U.LENGTH),
@@ -341,7 +345,8 @@ class Simulation:
             "radius": r, "mass": m_si, "material": mat, "fixed": fx,
             "materials": self.materials, "law": law, "tangential": tangential,
             "attraction": attraction, "dt": dt, "integrator": integrator,
-            "background_damping": background_damping, "gravity": g, "box": h, "skin": skin,
+            "background_damping": background_damping, "rotational_damping": rotational_damping,
+            "gravity": g, "box": h, "skin": skin,
             "bonds": tuple(bonds), "units": units, "threads": threads,
             "max_overlap_fraction": max_overlap_fraction, "allow_unstable_dt": allow_unstable_dt,
         }
@@ -515,6 +520,16 @@ class Simulation:
     def background_damping(self, value: float) -> None:
         self._engine.background_damping = self.units.to_engine(
             _non_negative("background_damping", value), U.DAMPING)
+
+    @property
+    def rotational_damping(self) -> float:
+        """γ_rot [kg·m²/s] of the torque −γ_rot ω on every particle."""
+        return self._si(self._engine.rotational_damping, U.ROTATIONAL_DAMPING)
+
+    @rotational_damping.setter
+    def rotational_damping(self, value: float) -> None:
+        self._engine.rotational_damping = self.units.to_engine(
+            _non_negative("rotational_damping", value), U.ROTATIONAL_DAMPING)
 
     @property
     def position(self) -> np.ndarray:

@@ -37,6 +37,8 @@ STIFFNESS: Dimension = (1, 0, -2)
 """Linear spring stiffness k [kg/s²]."""
 DAMPING: Dimension = (1, 0, -1)
 """Linear viscosity γ [kg/s]."""
+ROTATIONAL_DAMPING: Dimension = (1, 2, -1)
+"""Rotational viscosity γ_rot [kg·m²/s] of a torque −γ_rot ω."""
 HERTZ_VISCOSITY: Dimension = (1, -1, -1)
 """Kuwabara–Kono viscosity η_H [kg/(m·s)] of γ_H = η_H sqrt(d_eff) in
 f = k_H δ^{3/2} + γ_H δ^{1/2} δ̇ (eq. 3.12): the dimension that makes the force a force in every
@@ -56,6 +58,7 @@ _DIMENSIONS = {
     "mass": MASS, "length": LENGTH, "time": TIME, "density": DENSITY, "velocity": VELOCITY,
     "angular velocity": ANGULAR_VELOCITY, "acceleration": ACCELERATION, "force": FORCE,
     "torque and energy": TORQUE, "stiffness": STIFFNESS, "damping": DAMPING,
+    "rotational damping": ROTATIONAL_DAMPING,
     "Hertz viscosity": HERTZ_VISCOSITY, "thesis Hertz viscosity": THESIS_HERTZ_VISCOSITY,
     "pressure": PRESSURE, "momentum": MOMENTUM,
     "Mindlin factor": MINDLIN, "inertia": INERTIA,

@@ -218,7 +218,8 @@ def save_checkpoint(sim: Simulation, path: str | os.PathLike, *, rng=None,
         "state": kinds,
         "spec": _encode_spec(spec, arrays),
         "engine": {"dt": float(sim._engine.dt),
-                   "background_damping": float(sim._engine.background_damping)},
+                   "background_damping": float(sim._engine.background_damping),
+                   "rotational_damping": float(sim._engine.rotational_damping)},
         "rng": _rng_state(rng),
         "metadata": metadata,
         "arrays": {k: {"dtype": a.dtype.str, "shape": list(a.shape)} for k, a in arrays.items()},
@@ -279,6 +280,8 @@ class Checkpoint:
             sim = Simulation(position=position, **spec)
             sim._engine.dt = self.header["engine"]["dt"]
             sim._engine.background_damping = self.header["engine"]["background_damping"]
+            # Written since the rotational damping could be set; zero before.
+            sim._engine.rotational_damping = self.header["engine"].get("rotational_damping", 0.0)
             sim._engine.import_state(state)
         except (KeyError, TypeError) as e:
             raise CheckpointError(self.path, "corrupt",

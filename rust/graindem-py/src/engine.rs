@@ -422,6 +422,15 @@ impl Engine {
         self.sim.set_background_damping(g).map_err(to_py)
     }
     #[getter]
+    fn rotational_damping(&self) -> f64 {
+        self.sim.params().rotational_damping
+    }
+    #[setter(rotational_damping)]
+    fn set_rotational_damping(&mut self, g: &Bound<'_, PyAny>) -> PyResult<()> {
+        let g = convert::real("rotational_damping", g)?;
+        self.sim.set_rotational_damping(g).map_err(to_py)
+    }
+    #[getter]
     fn integrator(&self) -> &'static str {
         self.sim.params().integrator.name()
     }

@@ -313,6 +313,14 @@ impl Simulation {
         self.kinetic_guard.reset();
         Ok(())
     }
+    /// Changes the rotational background damping γ_b,rot [mass·length²/time] (torque −γ_b,rot ω).
+    pub fn set_rotational_damping(&mut self, gamma: f64) -> Result<()> {
+        non_negative("rotational_damping", gamma)?;
+        self.params.rotational_damping = gamma;
+        self.forces_valid = false;
+        self.kinetic_guard.reset();
+        Ok(())
+    }
 
     /// Sets the velocity gradient L of the periodic box (from the next drift).
     pub fn set_velocity_gradient(&mut self, l: Mat3) -> Result<()> {
