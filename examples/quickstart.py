@@ -19,8 +19,8 @@ radius), so the study guards at 0.8 (``contact.max_overlap_fraction``, set here 
 the default for the linear law); the linear law has no geometric limit on the overlap, and the
 guard only catches runaway steps.
 
-Measured run time: 19 s wall time on 2 idle cores, 47 s on cores shared with other jobs (two
-worker processes, one sample each).
+Measured run time: 11.5 s wall time on 2 cores (two worker processes, one sample each; 19 s
+before the probe damped the spins, 47 s then on cores shared with other jobs).
 """
 
 from __future__ import annotations
@@ -46,10 +46,10 @@ def quickstart_study(particles: int = 256, phase_steps: int = 4000,
                      relaxation_steps: int = 100_000) -> Study:
     """The quickstart's study: N = ``particles``; the two compressions and the decompression
     take ``phase_steps`` steps, randomisation and relaxation half as many; each relaxation of
-    the probe stops after ``relaxation_steps`` steps at the latest. With 50000 the μ = 0.5
-    sample at ν = 0.68 as one host prepares it was left unrelaxed (139500 steps over its six
-    relaxations); with 100000 it is relaxed in 148000, and B and G differ in the ninth
-    digit."""
+    the probe stops after ``relaxation_steps`` steps at the latest. The μ = 0.5 states relax
+    in 63000–71000 steps over their six relaxations, the frictionless ones in 71000–98500.
+    (Before the probe damped the spins with the translations, the μ = 0.5 state at ν = 0.68
+    needed 148000 steps and was left unrelaxed by a cap of 50000.)"""
     short = max(1, phase_steps // 2)
     return Study(
         name="quickstart",

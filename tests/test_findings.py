@@ -130,9 +130,9 @@ def test_bulk_modulus_collapses_on_fabric_and_shear_modulus_does_not(frictional_
     μ-dependence of B* through the coordination), the G* curves do not (sliding and tangential
     springs act in shear at fixed fabric). Two orderings, no fitted tolerance: F_v must bring
     the μ curves of B* closer than ν does, and G*'s spread against F_v must stay at least twice
-    B*'s. Measured on seeds 0, 1, 2 at this size: B* spreads 6.5–11 % against ν and 3.3–5.6 %
-    against F_v (at most 0.51 of the ν spread), G* 17–30 % against F_v (3.0–7.2 times B*'s);
-    seed 1 gives 0.114, 0.042 and 0.302 (docs/results.md)."""
+    B*'s. Measured on seeds 0, 1, 2 at this size: B* spreads 6.3–11 % against ν and 3.0–5.7 %
+    against F_v (at most 0.52 of the ν spread), G* 17–29 % against F_v (3.0–8.1 times B*'s);
+    seed 1 gives 0.111, 0.045 and 0.288 (docs/results.md)."""
     b_nu, b_fv = _spreads(frictional_table, "bulk_modulus_star")
     _, g_fv = _spreads(frictional_table, "shear_modulus_star")
     assert b_fv < b_nu, (b_fv, b_nu)

@@ -27,7 +27,7 @@ from graindem.packing import fcc_crystal, fcc_moduli, random_sample
 from graindem.protocols.base import restore, take_snapshot
 from graindem.protocols.prepare import prepare
 from graindem.protocols.probe import amplitude_scan, probe, strain_increment
-from graindem.protocols.relax import relax, relaxation_damping
+from graindem.protocols.relax import relax, relaxation_damping, spin_damping
 
 
 @pytest.mark.parametrize("relative_overlap", [1e-4, 1e-3, 1e-2])
@@ -138,6 +138,7 @@ def test_probe_leaves_the_simulation_in_its_relaxed_state(static_snapshot):
     assert after.volume_fraction == pytest.approx(before.volume_fraction, rel=1e-12)
     assert math.isnan(res.shear_modulus)
     assert sim.background_damping == pytest.approx(0.1, rel=1e-12)
+    assert sim.rotational_damping == 0.0
     row = res.as_row()
     assert row["method"] == "dynamic" and row["pressure_star"] == res.pressure_star
     assert pl.DataFrame([row]).height == 1
@@ -166,3 +167,41 @@ def test_bad_probe_input_names_the_field(kwargs, field):
         probe(sim, **kwargs)
     with pytest.raises(ValueError, match="target"):
         probe("packing")
+
+
+def test_rotational_damping_slows_a_free_spin_exponentially():
+    """A sphere touching nothing, spinning at ω₀ under a torque −γ_rot ω: ω(t) = ω₀
+    exp(−γ_rot t / I). The scheme is first order in the damping's step factor h = γ_rot Δt / I
+    = 1e-4, so after γ_rot t / I = 1 the decay is off by ~h/2 relative: 1e-4 bounds it."""
+    from graindem import Simulation
+
+    r = 1e-3
+    mat = LINEAR_GLASS.replace(friction=0.5)
+    sim = Simulation(radius=[r], position=[[0.0, 0.0, 0.0]], materials=[mat], law="linear",
+                     dt=1e-8, box=[10 * r] * 3)
+    inertia = 0.4 * float(sim.mass[0]) * r * r
+    gamma = 1e-4 * inertia / sim.dt
+    sim.rotational_damping = gamma
+    assert sim.rotational_damping == pytest.approx(gamma, rel=1e-12)
+    sim.angular_velocity = [[0.0, 0.0, 100.0]]
+    sim.run(10_000)
+    decay = sim.angular_velocity[0, 2] / 100.0
+    assert decay == pytest.approx(math.exp(-gamma * sim.time / inertia), rel=1e-4)
+    assert sim.velocity[0] == pytest.approx([0.0, 0.0, 0.0], abs=0)
+
+
+def test_relaxations_damp_the_spins_of_frictional_packings_only(static_snapshot):
+    """:func:`spin_damping` gives a sphere of mean inertia the damping rate of one of mean mass,
+    and nothing without friction (no torques: the frictionless results keep their bits); a
+    relaxation puts the simulation's own dampings back."""
+    sim = restore(static_snapshot)
+    assert spin_damping(sim, 0.5) == 0.0
+    s = random_sample(60, mean_radius=1e-3, polydispersity=3,
+                      materials=[LINEAR_GLASS.replace(friction=0.3)], seed=5)
+    frictional = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
+    inertia = 0.4 * frictional.mass * frictional.radius ** 2
+    expected = 0.5 * inertia.mean() / frictional.mass.mean()
+    assert spin_damping(frictional, 0.5) == pytest.approx(expected, rel=1e-12)
+    relax(frictional, damping=0.5, rotational_damping=expected, max_steps=1000)
+    assert frictional.background_damping == pytest.approx(0.1, rel=1e-12)
+    assert frictional.rotational_damping == 0.0

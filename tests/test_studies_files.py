@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import polars as pl
 import pytest
 
 from graindem.plots import valid_measurements
@@ -60,7 +61,9 @@ def test_friction_sweep_quick_runs(tmp_path):
     """The quick friction sweep as `graindem study --quick` runs it (N = 256, 400-step phases,
     μ ∈ {0, 1}, ν ∈ {0.80, 0.72, 0.64}), every modulus finite, and every state a valid
     measurement but the frictionless one at 0.64, below this packing's jamming point (P* ~
-    1e-18 from round-off: no load-bearing network); about 35 s on 2 cores."""
+    1e-18 from round-off: no load-bearing network); about 10 s on 2 cores. The frictional
+    states relax within the quick cap of 20000 steps a relaxation (spins damped with the
+    translations, :func:`graindem.protocols.relax.spin_damping`)."""
     q = Study.load(EXAMPLES / "friction_sweep.toml").with_quick()
     result = Sweep(q, tmp_path).run(workers=2, progress=False)
     assert result.computed == 2 and not result.failed
@@ -70,6 +73,7 @@ def test_friction_sweep_quick_runs(tmp_path):
     invalid = t.filter(~valid_measurements(t))
     assert invalid.select("friction", "target_volume_fraction").rows() == [(0.0, 0.64)]
     assert invalid["pressure_star"][0] < 1e-12
+    assert t.filter(pl.col("friction") > 0)["relaxed"].all()
 
 
 def test_glass_rubber_quick_runs_every_sample_to_valid_measurements(tmp_path):

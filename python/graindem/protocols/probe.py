@@ -35,8 +35,9 @@ further, and each strained state too, with the same criterion measured against t
 itself — its work W = ½ V |δσ_aff : δε| in place of the elastic energy, and the mean change of
 the contact forces k_c |l_c| |n·δε·n| in place of ⟨|f_n|⟩ — until it falls below
 ``threshold`` (:data:`INCREMENT_CRITERIA`). Relaxations run with the background damping of
-:func:`graindem.protocols.relax.relaxation_damping` unless ``damping`` is given; the probe puts
-the simulation's own value back, and leaves it in the relaxed base state. A packing without
+:func:`graindem.protocols.relax.relaxation_damping` unless ``damping`` is given, on the spins too
+at the same rate (:func:`graindem.protocols.relax.spin_damping`); the probe puts the
+simulation's own values back, and leaves it in the relaxed base state. A packing without
 contacts (below jamming) has zero moduli; they are returned as such.
 
 Measured with the defaults (N = 1000, W = 3, Table 5.1, frictionless, ν = 0.70, P* = 0.018,
@@ -58,7 +59,7 @@ import polars as pl
 from graindem.materials import pair_parameters
 from graindem.measure import contact_stiffness, measure
 from graindem.protocols.base import Phase, restore, run_phase
-from graindem.protocols.relax import CRITERIA, relax, relaxation_damping
+from graindem.protocols.relax import CRITERIA, relax, relaxation_damping, spin_damping
 from graindem.simulation import Simulation
 
 MODES = ("isotropic", "pure_shear")
@@ -236,7 +237,8 @@ def probe(
         base_threshold: its bound for the first relaxation, measured against the packing
             (default :data:`graindem.protocols.relax.CRITERIA`).
         damping: background damping γ_b [kg/s] during relaxations; default
-            :func:`~graindem.protocols.relax.relaxation_damping`.
+            :func:`~graindem.protocols.relax.relaxation_damping`. The spins are damped at the
+            same rate (:func:`~graindem.protocols.relax.spin_damping`).
         max_steps: step limit of each relaxation.
         check_every: steps between checks of the criterion.
         ramp_steps: 0 applies each increment at once; > 0 over that many steps.
@@ -258,7 +260,8 @@ def probe(
     if sim.box is None:
         raise ValueError("target: probes need a periodic box")
     gamma = relaxation_damping(sim) if damping is None else float(damping)
-    settings = {"criterion": criterion, "damping": gamma, "max_steps": max_steps,
+    settings = {"criterion": criterion, "damping": gamma,
+                "rotational_damping": spin_damping(sim, gamma), "max_steps": max_steps,
                 "check_every": check_every}
 
     if measure(sim).contact_count == 0:

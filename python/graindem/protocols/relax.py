@@ -23,18 +23,19 @@ says which criterion was used, its final value and whether it was met within ``m
 strain probe (:mod:`graindem.protocols.probe`) measures the residual motion against the energy
 and the force changes of its small increment rather than against the whole pre-stressed packing.
 
-``damping`` sets the background damping γ_b for the relaxation only (the simulation's own value is
-put back afterwards). The thesis's γ_b = 0.1 kg/s (Table 5.1) damps the slowest modes of a
-packing — the ones that carry its non-affine relaxation — at γ_b/(2m̄) ≈ 5e3 s⁻¹ for ⟨r⟩ = 1 mm
-glass, thousands of steps per e-fold. :func:`relaxation_damping` derives a faster value from the
-packing itself: a damping rate γ_b/(2m̄) of 1 % of the mean contact frequency ω_c = sqrt(⟨k_n⟩ /
-⟨m_ij⟩), still far below critical damping of a contact (2 m̄ ω_c) and low enough that the
-slowest modes of a 1000-particle packing stay underdamped. Measured on such a packing (N = 1000,
-W = 3, Table 5.1, ν = 0.70, P* = 0.018): the kinetic ratio falls 100× per 4000 steps at that
-damping (γ_b ≈ 0.9 kg/s) against 10× per 7000 steps at 0.1 kg/s, and twice or four times more
-damping overdamps the slow modes and relaxes more slowly again. For frictionless contacts in the
-elastic regime the static state reached does not depend on the damping; with friction it may, a
-little, since the tangential springs remember the path.
+``damping`` sets the background damping γ_b for the relaxation only, and ``rotational_damping`` a
+torque −γ_rot ω on every particle (the simulation's own values are put back afterwards;
+:func:`spin_damping` gives the spins the translations' rate). The thesis's γ_b = 0.1 kg/s (Table
+5.1) damps the slowest modes of a packing — the ones that carry its non-affine relaxation — at
+γ_b/(2m̄) ≈ 5e3 s⁻¹ for ⟨r⟩ = 1 mm glass, thousands of steps per e-fold. :func:`relaxation_damping`
+derives a faster value from the packing itself: a damping rate γ_b/(2m̄) of 1 % of the mean contact
+frequency ω_c = sqrt(⟨k_n⟩ / ⟨m_ij⟩), still far below critical damping of a contact (2 m̄ ω_c) and
+low enough that the slowest modes of a 1000-particle packing stay underdamped. Measured on such a
+packing (N = 1000, W = 3, Table 5.1, ν = 0.70, P* = 0.018): the kinetic ratio falls 100× per 4000
+steps at that damping (γ_b ≈ 0.9 kg/s) against 10× per 7000 steps at 0.1 kg/s, and twice or four
+times more damping overdamps the slow modes and relaxes more slowly again. For frictionless contacts
+in the elastic regime the static state reached does not depend on the damping; with friction it may,
+a little, since the tangential springs remember the path.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graindem import units as U
 from graindem.measure import Balance, Measurement, balance, contact_stiffness, measure
 from graindem.simulation import Simulation
 
@@ -108,6 +110,25 @@ def relaxation_damping(sim: Simulation, fraction: float = DAMPING_RATE_FRACTION)
     return 2.0 * float(m.mean()) * fraction * omega
 
 
+def spin_damping(sim: Simulation, damping: float) -> float:
+    """γ_rot = γ_b Ī/m̄ [kg·m²/s]: the rotational damping whose rate γ_rot/(2Ī) on a sphere
+    of mean inertia Ī is the rate γ_b/(2m̄) of the background damping ``damping`` on one of
+    mean mass m̄.
+
+    The background damping of the dynamics (§3.2.5) acts on translation alone. With friction
+    that leaves the spins of touching spheres to the tangential dashpots, which gear-like
+    rolling barely works, and they hold most of the residual kinetic energy: in the friction
+    sweep's N = 512, μ = 1, ν = 0.68 state 100 times the translational part, decaying 3× per
+    2·10⁴ steps, so that relaxing to the probe's criterion took 6.8·10⁵ steps and one of five
+    relaxations stopped unrelaxed at its cap of 2·10⁵. Damping the spins at the rate of the
+    translations relaxes the same state in 7·10⁴ steps (``docs/decisions.md``). Zero without
+    friction (:attr:`Simulation.frictional`): nothing then exerts a torque."""
+    if sim.n == 0 or not sim.frictional:
+        return 0.0
+    inertia = sim.units.to_si(sim._engine.inertia, U.INERTIA)
+    return float(damping) * float(np.mean(inertia)) / float(np.mean(sim.mass))
+
+
 def relax(
     sim: Simulation,
     *,
@@ -117,12 +138,14 @@ def relax(
     check_every: int = 500,
     min_steps: int = 0,
     damping: float | None = None,
+    rotational_damping: float | None = None,
     reference_energy: float | None = None,
     reference_force: float | None = None,
 ) -> RelaxReport:
     """Runs ``sim`` at a fixed box until ``criterion`` falls below ``threshold`` (checked every
     ``check_every`` steps, after at least ``min_steps``) or ``max_steps`` have passed; with
-    ``damping`` γ_b [kg/s] during the relaxation."""
+    ``damping`` γ_b [kg/s] and ``rotational_damping`` γ_rot [kg·m²/s] (e.g.
+    :func:`spin_damping`) during the relaxation."""
     if criterion not in CRITERIA:
         raise ValueError(f"criterion: = {criterion!r} is not one of {sorted(CRITERIA)}")
     threshold = CRITERIA[criterion] if threshold is None else threshold
@@ -136,9 +159,11 @@ def relax(
         raise ValueError("check_every: must be > 0")
     if sim.box is None:
         raise ValueError("sim: relaxation needs a periodic box")
-    own_damping = sim.background_damping
+    own_damping = sim.background_damping, sim.rotational_damping
     if damping is not None:
         sim.background_damping = damping
+    if rotational_damping is not None:
+        sim.rotational_damping = rotational_damping
     sim.velocity_gradient = np.zeros((3, 3))
     # Just after an affine step the velocities are zero but the forces are not: the kinetic
     # criterion counts only after a first chunk, and must hold at two checks in a row.
@@ -159,4 +184,4 @@ def relax(
             sim.run(n)
             steps += n
     finally:
-        sim.background_damping = own_damping
+        sim.background_damping, sim.rotational_damping = own_damping
