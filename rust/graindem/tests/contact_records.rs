@@ -15,28 +15,12 @@
 
 mod common;
 
-use common::{lattice_scene, single_material, LINEAR_FRICTIONAL};
-use graindem::contact::{Attraction, ContactModel, NormalModel, TangentialModel};
+use common::frictional_lattice_after_200_steps;
 use graindem::periodic_box::Boundary;
-use graindem::StepParams;
 
 #[test]
 fn recorded_contacts_are_the_touching_pairs_in_id_order() {
-    let (init, boundary) = lattice_scene(7, 12, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
-    let params = LINEAR_FRICTIONAL;
-    let model = ContactModel {
-        normal: NormalModel::Linear,
-        tangential: TangentialModel::Linear,
-        attraction: Attraction::Allowed,
-    };
-    let step = StepParams {
-        dt: 0.01,
-        skin: 0.1,
-        threads: 2,
-        ..StepParams::default()
-    };
-    let mut sim = single_material(init, boundary, params, model, step);
-    sim.run(200).expect("run");
+    let mut sim = frictional_lattice_after_200_steps(7);
     assert_records_are_the_touching_pairs(&sim);
     sim.run(1).expect("run");
     let before = assert_records_are_the_touching_pairs(&sim);

@@ -7,29 +7,14 @@
 
 mod common;
 
-use common::{lattice_scene, single_material, LINEAR_FRICTIONAL};
-use graindem::contact::{Attraction, ContactModel, NormalModel, TangentialModel};
+use common::frictional_lattice_after_200_steps;
 use graindem::math::Mat3;
 use graindem::measure::{contact_stress, contact_sums, contacts, Scales};
 use graindem::periodic_box::Boundary;
-use graindem::{Simulation, StepParams};
+use graindem::Simulation;
 
 fn scene() -> Simulation {
-    let (init, boundary) = lattice_scene(3, 12, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
-    let model = ContactModel {
-        normal: NormalModel::Linear,
-        tangential: TangentialModel::Linear,
-        attraction: Attraction::Allowed,
-    };
-    let step = StepParams {
-        dt: 0.01,
-        skin: 0.1,
-        threads: 2,
-        ..StepParams::default()
-    };
-    let mut sim = single_material(init, boundary, LINEAR_FRICTIONAL, model, step);
-    sim.run(200).expect("run");
-    sim
+    frictional_lattice_after_200_steps(3)
 }
 
 fn close(a: f64, b: f64, what: &str) {

@@ -384,3 +384,24 @@ pub fn fcc_scene(
     let boundary = Boundary::Periodic(PeriodicBox::cuboid(edge, edge, edge).expect("box"));
     (init, boundary)
 }
+
+/// A frictional scene of 12³ spheres of the linear law ([`LINEAR_FRICTIONAL`]) on a jittered
+/// lattice in a periodic box, moving, Δt = 0.01, two threads, after 200 steps: ~2000 contacts
+/// recorded by several blocks of the pair pass and between blocks.
+pub fn frictional_lattice_after_200_steps(seed: u64) -> Simulation {
+    let (init, boundary) = lattice_scene(seed, 12, 1.9, 0.05, (0.85, 1.05), 2000.0, 0.02, 0.02);
+    let model = ContactModel {
+        normal: NormalModel::Linear,
+        tangential: TangentialModel::Linear,
+        attraction: Attraction::Allowed,
+    };
+    let step = StepParams {
+        dt: 0.01,
+        skin: 0.1,
+        threads: 2,
+        ..StepParams::default()
+    };
+    let mut sim = single_material(init, boundary, LINEAR_FRICTIONAL, model, step);
+    sim.run(200).expect("run");
+    sim
+}
