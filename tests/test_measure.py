@@ -181,7 +181,7 @@ def test_measure_is_the_functions_of_the_exported_contacts_bit_for_bit(dense):
     assert m.unbalanced_force_ratio == unbalanced_force_ratio(dense.force, c)
 
 
-@pytest.mark.parametrize("min_contacts", [0, 2, 4, 7])
+@pytest.mark.parametrize("min_contacts", [0, 2, 4, 7, 2**70])
 def test_the_engine_removes_the_same_rattlers(dense, min_contacts):
     c = dense.contacts()
     mask, kept = dense.rattlers(min_contacts)

@@ -677,7 +677,8 @@ class Simulation:
                 or min_contacts < 0:
             raise ValueError(f"min_contacts: = {min_contacts!r} must be an integer >= 0")
         self._ensure_forces()
-        return self._engine.rattlers(int(min_contacts))
+        # No particle has more than n contacts, so any larger threshold removes them all alike.
+        return self._engine.rattlers(min(int(min_contacts), self.n + 1))
 
     def stress(self, *, kinetic: bool = False) -> np.ndarray | None:
         """Stress tensor σ = (1/V) Σ_c l ⊗ f [Pa] (eq. 5.4), compression positive; with
