@@ -205,3 +205,18 @@ def test_relaxations_damp_the_spins_of_frictional_packings_only(static_snapshot)
     relax(frictional, damping=0.5, rotational_damping=expected, max_steps=1000)
     assert frictional.background_damping == pytest.approx(0.1, rel=1e-12)
     assert frictional.rotational_damping == 0.0
+
+
+def test_an_unjammed_packing_has_zero_moduli_after_one_relaxation():
+    """Compressed to ν = 0.60, below this packing's jamming point, the spheres still touch
+    after the first relaxation but none is held (C* = 0): the moduli are zero, returned
+    without the further relaxations, which such a state would meet only at rest."""
+    from graindem.protocols.base import Phase, run_phase
+
+    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
+    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
+    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    res = probe(sim, 1e-6, max_steps=5000)
+    assert res.contact_count > 0 and res.coordination_nonrattler == 0
+    assert res.bulk_modulus == 0.0 and res.shear_modulus == 0.0
+    assert res.relaxation_steps <= 5000

@@ -60,8 +60,9 @@ def test_sand_rubber_probes_states_by_pressure():
 def test_friction_sweep_quick_runs(tmp_path):
     """The quick friction sweep as `graindem study --quick` runs it (N = 256, 400-step phases,
     μ ∈ {0, 1}, ν ∈ {0.80, 0.72, 0.64}), every modulus finite, and every state a valid
-    measurement but the frictionless one at 0.64, below this packing's jamming point (P* ~
-    1e-18 from round-off: no load-bearing network); about 10 s on 2 cores. The frictional
+    measurement but the frictionless one at 0.64, below this packing's jamming point (C* = 0:
+    no load-bearing network; P* ~ 1e-11 from rattlers still touching when the probe stops
+    after its first relaxation); about 10 s on 2 cores. The frictional
     states relax within the quick cap of 20000 steps a relaxation (spins damped with the
     translations, :func:`graindem.protocols.relax.spin_damping`)."""
     q = Study.load(EXAMPLES / "friction_sweep.toml").with_quick()
@@ -72,7 +73,7 @@ def test_friction_sweep_quick_runs(tmp_path):
     assert t["bulk_modulus_star"].is_finite().all()
     invalid = t.filter(~valid_measurements(t))
     assert invalid.select("friction", "target_volume_fraction").rows() == [(0.0, 0.64)]
-    assert invalid["pressure_star"][0] < 1e-12
+    assert invalid["coordination_nonrattler"][0] == 0 and invalid["pressure_star"][0] < 1e-9
     assert t.filter(pl.col("friction") > 0)["relaxed"].all()
 
 

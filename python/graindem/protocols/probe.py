@@ -38,7 +38,10 @@ the contact forces k_c |l_c| |n·δε·n| in place of ⟨|f_n|⟩ — until it f
 :func:`graindem.protocols.relax.relaxation_damping` unless ``damping`` is given, on the spins too
 at the same rate (:func:`graindem.protocols.relax.spin_damping`); the probe puts the
 simulation's own values back, and leaves it in the relaxed base state. A packing without
-contacts (below jamming) has zero moduli; they are returned as such.
+contacts, or whose first relaxation leaves no load-bearing network (every sphere a rattler,
+C* = 0: below jamming), has zero moduli; they are returned as such, without the further
+relaxations, which such a state meets only at rest (in the N = 9261 friction sweep they cost
+an unjammed state ~4.3e5 steps).
 
 Measured with the defaults (N = 1000, W = 3, Table 5.1, frictionless, ν = 0.70, P* = 0.018,
 kinetic criterion): B* = 0.4088 and G* = 0.0707 against affine 0.537 and 0.296; loading and
@@ -273,7 +276,9 @@ def probe(
     base = sim._engine.export_state()
     h0, s0 = sim.box, sim.stress()
     scales = _increment_scales(sim, base, h0, s0, modes, a)
-    if first.measurement.contact_count == 0 or any(w == 0 for _, w, _ in scales.values()):
+    unjammed = first.measurement.coordination_nonrattler == 0
+    if unjammed or first.measurement.contact_count == 0 \
+            or any(w == 0 for _, w, _ in scales.values()):
         return _result(sim, first.measurement, a, {m: dict.fromkeys(_PARTS, 0.0) for m in modes},
                        criterion, threshold, relaxed, steps, gamma)
     # Static on the scale of the increment: the smallest work and force change of any mode.
