@@ -117,7 +117,7 @@ def spin_damping(sim: Simulation, damping: float) -> float:
 
     The background damping of the dynamics (§3.2.5) acts on translation alone. With friction
     that leaves the spins of touching spheres to the tangential dashpots, which gear-like
-    rolling barely works, and they hold most of the residual kinetic energy: in the friction
+    rolling barely engages, and they hold most of the residual kinetic energy: in the friction
     sweep's N = 512, μ = 1, ν = 0.68 state 100 times the translational part, decaying 3× per
     2·10⁴ steps, so that relaxing to the probe's criterion took 6.8·10⁵ steps and one of five
     relaxations stopped unrelaxed at its cap of 2·10⁵. Damping the spins at the rate of the
