@@ -34,7 +34,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from graindem import units as U
 from graindem.materials import pair_parameters
 from graindem.portable import frobenius, outer_sum, sphere_volumes
 from graindem.simulation import Simulation
@@ -293,7 +292,7 @@ def _spin_energy_in_contact(sim: Simulation, touching: np.ndarray) -> float:
     w = sim.angular_velocity
     if not np.any(w):
         return 0.0
-    inertia = sim.units.to_si(sim._engine.inertia, U.INERTIA)
+    inertia = sim.inertia
     return float(0.5 * np.sum(inertia[touching] * np.einsum("ij,ij->i", w, w)[touching]))
 
 

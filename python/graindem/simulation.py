@@ -582,6 +582,11 @@ class Simulation:
         return self._si(self._engine.mass, U.MASS)
 
     @property
+    def inertia(self) -> np.ndarray:
+        """Moments of inertia [kg·m²] (2/5 m r² for a sphere)."""
+        return self._si(self._engine.inertia, U.INERTIA)
+
+    @property
     def material(self) -> np.ndarray:
         return self._engine.material
 

@@ -275,10 +275,10 @@ def probe(
     steps, relaxed = first.steps, first.converged
     base = sim._engine.export_state()
     h0, s0 = sim.box, sim.stress()
-    scales = _increment_scales(sim, base, h0, s0, modes, a)
+    # No load-bearing network (every sphere a rattler, or no contact at all): zero moduli.
     unjammed = first.measurement.coordination_nonrattler == 0
-    if unjammed or first.measurement.contact_count == 0 \
-            or any(w == 0 for _, w, _ in scales.values()):
+    scales = {} if unjammed else _increment_scales(sim, base, h0, s0, modes, a)
+    if unjammed or any(w == 0 for _, w, _ in scales.values()):
         return _result(sim, first.measurement, a, {m: dict.fromkeys(_PARTS, 0.0) for m in modes},
                        criterion, threshold, relaxed, steps, gamma)
     # Static on the scale of the increment: the smallest work and force change of any mode.

@@ -44,7 +44,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graindem import units as U
 from graindem.measure import Balance, Measurement, balance, contact_stiffness, measure
 from graindem.simulation import Simulation
 
@@ -125,7 +124,7 @@ def spin_damping(sim: Simulation, damping: float) -> float:
     friction (:attr:`Simulation.frictional`): nothing then exerts a torque."""
     if sim.n == 0 or not sim.frictional:
         return 0.0
-    inertia = sim.units.to_si(sim._engine.inertia, U.INERTIA)
+    inertia = sim.inertia
     return float(damping) * float(np.mean(inertia)) / float(np.mean(sim.mass))
 
 
