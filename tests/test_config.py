@@ -127,6 +127,7 @@ def test_defaults_are_the_thesis_linear_protocol():
     assert s.prepare.volume_fraction == 0.3
     assert s.contact.time_step == 1e-8 and s.contact.background_damping == 0.1  # Table 5.1
     assert s.probe.relaxation.threshold == 1e-8
+    assert s.probe.relaxation.fallback == "fire"
 
 
 def test_the_overlap_guard_defaults_to_the_preparation_s_for_the_law():
@@ -234,6 +235,8 @@ BAD = [
      "study.probe.relaxation.threshold: = 0 must be > 0"),
     ("probe.relaxation", {"criterion": "speed"},
      "study.probe.relaxation.criterion: = 'speed' is not one of"),
+    ("probe.relaxation", {"fallback": "later"},
+     "study.probe.relaxation.fallback: = 'later' is not one of 'fire', 'none'"),
     ("quick.step_factor", 2, "study.quick.step_factor: = 2 must be <= 1"),
     ("quick.relaxation_factor", 0, "study.quick.relaxation_factor: = 0 must be > 0"),
     ("name", "", "study.name: must not be empty"),

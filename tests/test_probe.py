@@ -159,6 +159,7 @@ def test_strain_increments_are_the_thesis_modes():
     (dict(modes=[]), "modes"),
     (dict(criterion="patience"), "criterion"),
     (dict(ramp_steps=-1), "ramp_steps"),
+    (dict(fallback="later"), "fallback"),
 ])
 def test_bad_probe_input_names_the_field(kwargs, field):
     s = fcc_crystal(2, 1e-3, material=LINEAR_GLASS, overlap=1e-5)
@@ -220,3 +221,45 @@ def test_an_unjammed_packing_has_zero_moduli_after_one_relaxation():
     assert res.contact_count > 0 and res.coordination_nonrattler == 0
     assert res.bulk_modulus == 0.0 and res.shear_modulus == 0.0
     assert res.relaxation_steps <= 5000
+
+
+def test_fire_finishes_relaxations_cut_short_to_the_damped_moduli(static_snapshot):
+    """Cut to 1000 steps, the damped relaxations stop short (G off by 8e-3 on this packing);
+    FIRE finishing them reaches the static state the full damped relaxations reach. Both are
+    static to the force criterion, max_i |F_i| < 1e-3 of the increment's mean contact-force
+    change, so the stress responses, and the moduli, agree to ~1e-3 (measured: 8e-6 in B,
+    1.2e-4 in G)."""
+    full = probe(static_snapshot, 1e-6)
+    short = probe(static_snapshot, 1e-6, max_steps=1000, fallback="none")
+    finished = probe(static_snapshot, 1e-6, max_steps=1000)
+    assert full.relaxed and full.fire_iterations == 0
+    assert not short.relaxed and short.fire_iterations == 0
+    assert finished.relaxed and finished.fire_iterations > 0
+    assert short.shear_modulus != pytest.approx(full.shear_modulus, rel=1e-3)
+    assert finished.bulk_modulus == pytest.approx(full.bulk_modulus, rel=1e-3)
+    assert finished.shear_modulus == pytest.approx(full.shear_modulus, rel=1e-3)
+
+
+def test_relaxations_that_converge_never_reach_fire(static_snapshot):
+    """The fallback acts only on a relaxation that missed its criterion: a probe whose damped
+    relaxations all converge gives the same bits with it or without it."""
+    assert probe(static_snapshot, 1e-6, fallback="none").as_row() == \
+        probe(static_snapshot, 1e-6, fallback="fire").as_row()
+
+
+def test_fire_finishes_frictional_relaxations_to_a_neighbouring_static_state():
+    """μ = 0.5, straight from the decompression: with friction FIRE's path ends in another
+    static state than the damped one (the springs remember the path), but one with the same
+    network, so at a = 1e-6 (no contact slides) the moduli agree to the criterion's 1e-3
+    (measured: 2e-5 in B and G). Cut to 1000 steps without FIRE, G is off by 1.2 %."""
+    glass = LINEAR_GLASS.replace(friction=0.5, friction_dynamic=0.5)
+    s = random_sample(500, mean_radius=1e-3, polydispersity=3, materials=[glass], seed=41)
+    snap = prepare(s, snapshot_fractions=[0.8], record_every=500).snapshots[0]
+    full = probe(snap, 1e-6)
+    short = probe(snap, 1e-6, max_steps=1000, fallback="none")
+    finished = probe(snap, 1e-6, max_steps=1000)
+    assert full.relaxed and full.fire_iterations == 0 and not short.relaxed
+    assert finished.relaxed and finished.fire_iterations > 0
+    assert short.shear_modulus != pytest.approx(full.shear_modulus, rel=1e-3)
+    assert finished.bulk_modulus == pytest.approx(full.bulk_modulus, rel=1e-3)
+    assert finished.shear_modulus == pytest.approx(full.shear_modulus, rel=1e-3)

@@ -43,6 +43,23 @@ C* = 0: below jamming), has zero moduli; they are returned as such, without the 
 relaxations, which such a state meets only at rest (in the N = 9261 friction sweep they cost
 an unjammed state ~4.3e5 steps).
 
+**Next to the jamming point** damped dynamics can stall. In the N = 9261 friction sweep's
+μ = 0.1, ν = 0.64 state (P* = 2e-3) the kinetic ratio of the relaxation against the increment
+fell only from 5.8e-4 to 4.8e-4 in 2e5 steps, far above its bound of 1e-6. That is not the
+ring-down of a vibration (a mode underdamped at 1 % of ω_c loses its kinetic energy a thousand
+times faster) but motion along a nearly floppy direction of the marginal network, which the
+drag turns into a slow creep (overdamped, at a rate ~m ω²/γ_b). So with ``fallback = 'fire'``
+(the default) a relaxation still short of its criterion after ``max_steps`` is finished by FIRE
+(:func:`graindem.protocols.fire.settle`, at most ``max_steps`` iterations) to
+max_i max(|F_i|, |T_i|/r_i) below the force threshold of the same relaxation (:data:`CRITERIA`,
+:data:`INCREMENT_CRITERIA`, or ``threshold`` for ``criterion = 'force'``) times its reference
+force, and the damped relaxation then runs again to confirm its own criterion. On that state
+FIRE took 1.5e4 iterations and the confirmation 1000 steps (ratio 3e-13). A relaxation that
+meets its criterion within ``max_steps`` never reaches FIRE, so those states keep their bits;
+``fallback = 'none'`` keeps the damped relaxation alone. Without friction the static state
+does not depend on the path; with friction FIRE's path (undamped, steered by the force) ends
+in a neighbouring static state, as another damping would (``docs/decisions.md``).
+
 Measured with the defaults (N = 1000, W = 3, Table 5.1, frictionless, ν = 0.70, P* = 0.018,
 kinetic criterion): B* = 0.4088 and G* = 0.0707 against affine 0.537 and 0.296; loading and
 unloading differ by 2e-5 (B) and 3e-4 (G) at a = 1e-6, 3e-4 and 1.3e-3 at a = 1e-5; at ν = 0.8
@@ -54,7 +71,7 @@ the decompression.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import polars as pl
@@ -62,7 +79,14 @@ import polars as pl
 from graindem.materials import pair_parameters
 from graindem.measure import contact_stiffness, measure
 from graindem.protocols.base import Phase, restore, run_phase
-from graindem.protocols.relax import CRITERIA, relax, relaxation_damping, spin_damping
+from graindem.protocols.fire import residual, settle
+from graindem.protocols.relax import (
+    CRITERIA,
+    RelaxReport,
+    relax,
+    relaxation_damping,
+    spin_damping,
+)
 from graindem.simulation import Simulation
 
 MODES = ("isotropic", "pure_shear")
@@ -70,6 +94,9 @@ MODES = ("isotropic", "pure_shear")
 INCREMENT_CRITERIA = {"kinetic": 1e-6, "force": 1e-3}
 """Default thresholds of the relaxation criteria measured against the increment (its work and
 its contact-force change) rather than against the packing."""
+FALLBACKS = ("fire", "none")
+"""What finishes a damped relaxation that missed its criterion within ``max_steps``: FIRE to the
+same relaxation's force criterion and a second damped check, or nothing (module doc)."""
 SCAN_AMPLITUDES = tuple(float(a) for a in np.logspace(-7, -2, 11))
 """Amplitudes of :func:`amplitude_scan`, 1e-7 … 1e-2 (Fig. 5.3)."""
 
@@ -101,7 +128,10 @@ class ProbeResult:
 
     ``method`` names how they were obtained ('dynamic': strain increment and relaxation);
     other methods fill the same fields. Fields of a mode that was not probed are NaN; the
-    non-dimensional ones are None without a stiffness scale."""
+    non-dimensional ones are None without a stiffness scale. ``relaxed``: every relaxation met
+    its criterion; ``relaxation_steps``: the time steps of all damped relaxations;
+    ``fire_iterations``: the FIRE iterations of the relaxations it finished (0 when damped
+    dynamics sufficed)."""
 
     method: str
     amplitude: float
@@ -125,6 +155,7 @@ class ProbeResult:
     threshold: float
     relaxed: bool
     relaxation_steps: int
+    fire_iterations: int
     damping: float
 
     def _star(self, value: float) -> float | None:
@@ -214,6 +245,47 @@ def _increment_scales(sim: Simulation, base: dict, h0: np.ndarray, s0: np.ndarra
     return out
 
 
+@dataclass
+class _Tally:
+    """The relaxations of one probe so far: all converged, damped steps, FIRE iterations."""
+
+    relaxed: bool = True
+    steps: int = 0
+    fire_iterations: int = 0
+
+    def add(self, report: RelaxReport, fire_iterations: int, extra_steps: int = 0) -> None:
+        self.relaxed &= report.converged
+        self.steps += report.steps + extra_steps
+        self.fire_iterations += fire_iterations
+
+
+def _relax(sim: Simulation, fallback: str, force_threshold: float,
+           **settings) -> tuple[RelaxReport, int]:
+    """:func:`relax` with ``settings``; if it ends short of its criterion on a state that is
+    still jammed (C* > 0) and ``fallback`` is 'fire', FIRE brings it to max_i |F_i| <
+    ``force_threshold`` × the reference force (``settings['reference_force']``, else ⟨|f_n|⟩)
+    and :func:`relax` checks the result. Returns the last report, its steps those of both
+    damped runs, and the FIRE iterations."""
+    report = relax(sim, **settings)
+    if report.converged or fallback == "none" \
+            or report.measurement.coordination_nonrattler == 0:
+        return report, 0
+    reference = settings.get("reference_force")
+    if reference is None:
+        reference = sim.contact_sums()["mean_abs_normal_force"]
+    # FIRE's criterion is max_i max(|F_i|, |T_i|/r_i) over ⟨|f_c|⟩, the whole contact force.
+    ftol = force_threshold * reference / residual(sim)["mean_contact_force"]
+    _, _, iterations = settle(sim, ftol, settings["max_steps"])
+    check = relax(sim, **settings)
+    return replace(check, steps=report.steps + check.steps), iterations
+
+
+def _force_threshold(criterion: str, threshold: float, defaults: dict[str, float]) -> float:
+    """The force criterion's bound of a relaxation: its own for the 'force' criterion, else
+    the default of its family (against the packing or against the increment)."""
+    return threshold if criterion == "force" else defaults["force"]
+
+
 def probe(
     target: Simulation | dict,
     amplitude: float = 1e-6,
@@ -226,6 +298,7 @@ def probe(
     max_steps: int = 200_000,
     check_every: int = 500,
     ramp_steps: int = 0,
+    fallback: str = "fire",
 ) -> ProbeResult:
     """Bulk and shear moduli of ``target`` (a Simulation, left in its relaxed base state, or a
     snapshot dict from :func:`graindem.protocols.prepare`) by strain increments of
@@ -242,14 +315,19 @@ def probe(
         damping: background damping γ_b [kg/s] during relaxations; default
             :func:`~graindem.protocols.relax.relaxation_damping`. The spins are damped at the
             same rate (:func:`~graindem.protocols.relax.spin_damping`).
-        max_steps: step limit of each relaxation.
+        max_steps: step limit of each relaxation (and of FIRE's iterations when it finishes
+            one).
         check_every: steps between checks of the criterion.
         ramp_steps: 0 applies each increment at once; > 0 over that many steps.
+        fallback: 'fire' finishes a relaxation that missed its criterion within ``max_steps``
+            by FIRE, 'none' leaves it unrelaxed (:data:`FALLBACKS`, module doc).
     """
     a = _check_amplitude(amplitude)
     modes = _check_modes(modes)
     if criterion not in INCREMENT_CRITERIA:
         raise ValueError(f"criterion: = {criterion!r} is not one of {sorted(INCREMENT_CRITERIA)}")
+    if fallback not in FALLBACKS:
+        raise ValueError(f"fallback: = {fallback!r} is not one of {FALLBACKS}")
     threshold = INCREMENT_CRITERIA[criterion] if threshold is None else threshold
     base_threshold = CRITERIA[criterion] if base_threshold is None else base_threshold
     if isinstance(ramp_steps, bool) or not isinstance(ramp_steps, int) or ramp_steps < 0:
@@ -266,13 +344,16 @@ def probe(
     settings = {"criterion": criterion, "damping": gamma,
                 "rotational_damping": spin_damping(sim, gamma), "max_steps": max_steps,
                 "check_every": check_every}
+    base_force = _force_threshold(criterion, base_threshold, CRITERIA)
+    increment_force = _force_threshold(criterion, threshold, INCREMENT_CRITERIA)
+    tally = _Tally(relaxed=False)
 
     if measure(sim).contact_count == 0:
         # A gas: no contact network, no contact stress to change.
         return _result(sim, measure(sim), a, {m: dict.fromkeys(_PARTS, 0.0) for m in modes},
-                       criterion, threshold, False, 0, gamma)
-    first = relax(sim, threshold=base_threshold, **settings)
-    steps, relaxed = first.steps, first.converged
+                       criterion, threshold, tally, gamma)
+    first, fire = _relax(sim, fallback, base_force, threshold=base_threshold, **settings)
+    tally = _Tally(first.converged, first.steps, fire)
     base = sim._engine.export_state()
     h0, s0 = sim.box, sim.stress()
     # No load-bearing network (every sphere a rattler, or no contact at all): zero moduli.
@@ -280,13 +361,11 @@ def probe(
     scales = {} if unjammed else _increment_scales(sim, base, h0, s0, modes, a)
     if unjammed or any(w == 0 for _, w, _ in scales.values()):
         return _result(sim, first.measurement, a, {m: dict.fromkeys(_PARTS, 0.0) for m in modes},
-                       criterion, threshold, relaxed, steps, gamma)
+                       criterion, threshold, tally, gamma)
     # Static on the scale of the increment: the smallest work and force change of any mode.
-    settle = relax(sim, threshold=threshold,
-                   reference_energy=min(w for _, w, _ in scales.values()),
-                   reference_force=min(f for _, _, f in scales.values()), **settings)
-    steps += settle.steps
-    relaxed &= settle.converged
+    tally.add(*_relax(sim, fallback, increment_force, threshold=threshold,
+                      reference_energy=min(w for _, w, _ in scales.values()),
+                      reference_force=min(f for _, _, f in scales.values()), **settings))
     base = sim._engine.export_state()
     s0 = sim.stress()
     scales = _increment_scales(sim, base, h0, s0, modes, a)
@@ -300,10 +379,9 @@ def probe(
         for sign in (1.0, -1.0):
             sim._engine.import_state(base)
             _apply(sim, h0, strain_increment(mode, sign * a), ramp_steps)
-            rep = relax(sim, threshold=threshold, reference_energy=work, reference_force=force,
-                        **settings)
-            steps += rep.steps + ramp_steps
-            relaxed &= rep.converged
+            tally.add(*_relax(sim, fallback, increment_force, threshold=threshold,
+                              reference_energy=work, reference_force=force, **settings),
+                      extra_steps=ramp_steps)
             response.append(_response(mode, sim.stress()))
         aff = [_response(mode, s) for s in affine]
         moduli[mode] = {
@@ -313,15 +391,14 @@ def probe(
             "affine": _modulus(mode, aff[0] - aff[1], 2.0 * a),
         }
     sim._engine.import_state(base)
-    return _result(sim, m0, a, moduli, criterion, threshold, relaxed, steps, gamma)
+    return _result(sim, m0, a, moduli, criterion, threshold, tally, gamma)
 
 
 _PARTS = ("loading", "unloading", "mean", "affine")
 
 
 def _result(sim: Simulation, m0, amplitude: float, moduli: dict[str, dict[str, float]],
-            criterion: str, threshold: float, relaxed: bool, steps: int,
-            damping: float) -> ProbeResult:
+            criterion: str, threshold: float, tally: _Tally, damping: float) -> ProbeResult:
     nan = dict.fromkeys(_PARTS, np.nan)
     b = moduli.get("isotropic", nan)
     g = moduli.get("pure_shear", nan)
@@ -346,8 +423,9 @@ def _result(sim: Simulation, m0, amplitude: float, moduli: dict[str, dict[str, f
         stiffness_scale=stiffness_scale(sim),
         criterion=criterion,
         threshold=float(threshold),
-        relaxed=bool(relaxed),
-        relaxation_steps=int(steps),
+        relaxed=bool(tally.relaxed),
+        relaxation_steps=int(tally.steps),
+        fire_iterations=int(tally.fire_iterations),
         damping=damping,
     )
 

@@ -63,6 +63,7 @@ from graindem.materials import (
 )
 from graindem.packing import THESIS_VELOCITY
 from graindem.protocols.prepare import LINEAR_OVERLAP_LIMIT
+from graindem.protocols.probe import FALLBACKS as PROBE_FALLBACKS
 from graindem.protocols.probe import INCREMENT_CRITERIA, MODES
 from graindem.protocols.relax import CRITERIA as RELAX_CRITERIA
 from graindem.protocols.target_pressure import PATHS as PRESSURE_PATHS
@@ -383,6 +384,9 @@ class Relaxation(_Node):
         max_steps: step limit of each relaxation (time steps; FIRE iterations for the
             linear-response probe's relaxation and for each trial of the search for a state
             given by pressure).
+        fallback: dynamic probe: 'fire' (default) finishes a damped relaxation still short of
+            its criterion after ``max_steps`` by FIRE, then checks it again; 'none' leaves it
+            unrelaxed (:func:`graindem.protocols.probe.probe`).
         check_every: steps between checks.
         pressure_tolerance: states given by pressure: the relative tolerance |P − P*|/P* of
             the static state (:func:`graindem.protocols.target_pressure.reach_pressure`).
@@ -396,6 +400,7 @@ class Relaxation(_Node):
     increment_threshold: float | None = None
     damping: float | None = None
     max_steps: int = 200_000
+    fallback: str = "fire"
     check_every: int = 500
     pressure_tolerance: float = 0.01
     pressure_path: str = "loading"
@@ -410,6 +415,7 @@ class Relaxation(_Node):
         if self.damping is not None:
             _set(self, "damping", _number("damping", self.damping, ge=0))
         _integer("max_steps", self.max_steps, ge=1)
+        _text("fallback", self.fallback, PROBE_FALLBACKS)
         _integer("check_every", self.check_every, ge=1)
         _set(self, "pressure_tolerance",
              _number("pressure_tolerance", self.pressure_tolerance, gt=0, lt=1))

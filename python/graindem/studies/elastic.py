@@ -131,7 +131,7 @@ def probe_state(settings: Probe, target: Simulation | dict) -> dict:
     result = probe(target, settings.amplitude, modes=settings.modes, criterion=r.criterion,
                    threshold=r.increment_threshold, base_threshold=r.threshold,
                    damping=r.damping, max_steps=r.max_steps, check_every=r.check_every,
-                   ramp_steps=settings.ramp_steps)
+                   ramp_steps=settings.ramp_steps, fallback=r.fallback)
     return result.as_row()
 
 
