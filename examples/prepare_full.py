@@ -11,9 +11,10 @@ Writes into ``--out`` (default ``prepare_full_output/``):
 - ``prepare_full_moduli.png``: B*(ν) and G*(ν) (Figs. 5.4a, 5.5a for μ = 0), and
   ``prepare_full_preparation.png``: ν and P* against time (Fig. 5.2).
 
-States whose relaxations did not meet their criterion within ``--max-steps`` per relaxation
-are kept in the table (``relaxed`` = false) and drawn as grey crosses off the curves, where
-their loading and unloading values agree within 1 %, or not at all.
+A relaxation that has not met its criterion within ``--max-steps`` is finished by FIRE
+(:func:`graindem.protocols.probe.probe`, ``fallback``); states that are still not static are
+kept in the table (``relaxed`` = false) and drawn as grey crosses off the curves, where their
+loading and unloading values agree within 1 %, or not at all.
 
 Usage::
 
@@ -32,9 +33,10 @@ RUN TIME, measured once with the defaults (2 cores shared with other jobs, load 
 (0.8–1.2e5 steps, ≈ 400 steps/s), and 25 min at ν = 0.67, where five relaxations ran to the
 cap of 2e5 steps.
 
-Results of that run (N = 9261, seed 1, amplitude 1e-6): jamming fraction 0.658 on the branch;
-deviatoric ratio q/P = 0.010 on average over the jammed branch (ν > 0.7), g₃ = F_v/(νC) =
-1.243 at ν = 0.82 rising to 1.27 at 0.68;
+Results of that run (N = 9261, seed 1, amplitude 1e-6; made before relaxations that reach the
+cap were finished by FIRE, so the states at 0.68 and 0.67 below are the damped dynamics' alone):
+jamming fraction 0.658 on the branch; deviatoric ratio q/P = 0.010 on average over the jammed
+branch (ν > 0.7), g₃ = F_v/(νC) = 1.243 at ν = 0.82 rising to 1.27 at 0.68;
 
     ν     P*      C*     B*     G*     (loading/unloading agree within)
     0.82  0.1007  9.52   0.690  0.177  2e-5
