@@ -225,10 +225,10 @@ def test_an_unjammed_packing_has_zero_moduli_after_one_relaxation():
 
 def test_fire_finishes_relaxations_cut_short_to_the_damped_moduli(static_snapshot):
     """Cut to 1000 steps, the damped relaxations stop short (G off by 8e-3 on this packing);
-    FIRE finishing them reaches the static state the full damped relaxations reach. Both are
-    static to the force criterion, max_i |F_i| < 1e-3 of the increment's mean contact-force
-    change, so the stress responses, and the moduli, agree to ~1e-3 (measured: 8e-6 in B,
-    1.2e-4 in G)."""
+    FIRE finishing them reaches the static state the full damped relaxations reach (without
+    friction, the minimum of the elastic energy). Both are static to the force criterion,
+    max_i |F_i| < 1e-3 of the increment's mean contact-force change, so the stress responses,
+    and the moduli, agree to ~1e-3 (measured: 8e-6 in B, 1.2e-4 in G)."""
     full = probe(static_snapshot, 1e-6)
     short = probe(static_snapshot, 1e-6, max_steps=1000, fallback="none")
     finished = probe(static_snapshot, 1e-6, max_steps=1000)
@@ -249,9 +249,9 @@ def test_relaxations_that_converge_never_reach_fire(static_snapshot):
 
 def test_fire_finishes_frictional_relaxations_to_a_neighbouring_static_state():
     """μ = 0.5, straight from the decompression: with friction FIRE's path ends in another
-    static state than the damped one (the springs remember the path), but one with the same
-    network, so at a = 1e-6 (no contact slides) the moduli agree to the criterion's 1e-3
-    (measured: 2e-5 in B and G). Cut to 1000 steps without FIRE, G is off by 1.2 %."""
+    static state than the damped one (the springs remember the path), so agreement to the
+    criterion's 1e-3 is not guaranteed; on this state it holds (measured: 2e-5 in B and G),
+    and the test asserts it. Cut to 1000 steps without FIRE, G is off by 1.2 %."""
     glass = LINEAR_GLASS.replace(friction=0.5, friction_dynamic=0.5)
     s = random_sample(500, mean_radius=1e-3, polydispersity=3, materials=[glass], seed=41)
     snap = prepare(s, snapshot_fractions=[0.8], record_every=500).snapshots[0]

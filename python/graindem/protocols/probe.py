@@ -262,10 +262,10 @@ class _Tally:
 def _relax(sim: Simulation, fallback: str, force_threshold: float,
            **settings) -> tuple[RelaxReport, int]:
     """:func:`relax` with ``settings``; if it ends short of its criterion on a state that is
-    still jammed (C* > 0) and ``fallback`` is 'fire', FIRE brings it to max_i |F_i| <
-    ``force_threshold`` × the reference force (``settings['reference_force']``, else ⟨|f_n|⟩)
-    and :func:`relax` checks the result. Returns the last report, its steps those of both
-    damped runs, and the FIRE iterations."""
+    still jammed (C* > 0) and ``fallback`` is 'fire', FIRE brings it to
+    max_i max(|F_i|, |T_i|/r_i) < ``force_threshold`` × the reference force
+    (``settings['reference_force']``, else ⟨|f_n|⟩) and :func:`relax` checks the result.
+    Returns the last report, its steps those of both damped runs, and the FIRE iterations."""
     report = relax(sim, **settings)
     if report.converged or fallback == "none" \
             or report.measurement.coordination_nonrattler == 0:
@@ -346,12 +346,11 @@ def probe(
                 "check_every": check_every}
     base_force = _force_threshold(criterion, base_threshold, CRITERIA)
     increment_force = _force_threshold(criterion, threshold, INCREMENT_CRITERIA)
-    tally = _Tally(relaxed=False)
 
     if measure(sim).contact_count == 0:
         # A gas: no contact network, no contact stress to change.
         return _result(sim, measure(sim), a, {m: dict.fromkeys(_PARTS, 0.0) for m in modes},
-                       criterion, threshold, tally, gamma)
+                       criterion, threshold, _Tally(relaxed=False), gamma)
     first, fire = _relax(sim, fallback, base_force, threshold=base_threshold, **settings)
     tally = _Tally(first.converged, first.steps, fire)
     base = sim._engine.export_state()
