@@ -223,21 +223,29 @@ def test_an_unjammed_packing_has_zero_moduli_after_one_relaxation():
     assert res.relaxation_steps <= 5000
 
 
+def _assert_fire_finish_matches_full_damped_relaxations(snapshot):
+    """Probes ``snapshot`` with full damped relaxations, with relaxations cut to 1000 steps,
+    and with those cut relaxations finished by FIRE; asserts that only the cut ones without
+    FIRE miss the full moduli by 1e-3 (in G). Returns the cut probe without FIRE."""
+    full = probe(snapshot, 1e-6)
+    short = probe(snapshot, 1e-6, max_steps=1000, fallback="none")
+    finished = probe(snapshot, 1e-6, max_steps=1000)
+    assert full.relaxed and full.fire_iterations == 0 and not short.relaxed
+    assert finished.relaxed and finished.fire_iterations > 0
+    assert short.shear_modulus != pytest.approx(full.shear_modulus, rel=1e-3)
+    assert finished.bulk_modulus == pytest.approx(full.bulk_modulus, rel=1e-3)
+    assert finished.shear_modulus == pytest.approx(full.shear_modulus, rel=1e-3)
+    return short
+
+
 def test_fire_finishes_relaxations_cut_short_to_the_damped_moduli(static_snapshot):
     """Cut to 1000 steps, the damped relaxations stop short (G off by 8e-3 on this packing);
     FIRE finishing them reaches the static state the full damped relaxations reach (without
     friction, the minimum of the elastic energy). Both are static to the force criterion,
     max_i |F_i| < 1e-3 of the increment's mean contact-force change, so the stress responses,
     and the moduli, agree to ~1e-3 (measured: 8e-6 in B, 1.2e-4 in G)."""
-    full = probe(static_snapshot, 1e-6)
-    short = probe(static_snapshot, 1e-6, max_steps=1000, fallback="none")
-    finished = probe(static_snapshot, 1e-6, max_steps=1000)
-    assert full.relaxed and full.fire_iterations == 0
-    assert not short.relaxed and short.fire_iterations == 0
-    assert finished.relaxed and finished.fire_iterations > 0
-    assert short.shear_modulus != pytest.approx(full.shear_modulus, rel=1e-3)
-    assert finished.bulk_modulus == pytest.approx(full.bulk_modulus, rel=1e-3)
-    assert finished.shear_modulus == pytest.approx(full.shear_modulus, rel=1e-3)
+    short = _assert_fire_finish_matches_full_damped_relaxations(static_snapshot)
+    assert short.fire_iterations == 0
 
 
 def test_relaxations_that_converge_never_reach_fire(static_snapshot):
@@ -255,11 +263,4 @@ def test_fire_finishes_frictional_relaxations_to_a_neighbouring_static_state():
     glass = LINEAR_GLASS.replace(friction=0.5, friction_dynamic=0.5)
     s = random_sample(500, mean_radius=1e-3, polydispersity=3, materials=[glass], seed=41)
     snap = prepare(s, snapshot_fractions=[0.8], record_every=500).snapshots[0]
-    full = probe(snap, 1e-6)
-    short = probe(snap, 1e-6, max_steps=1000, fallback="none")
-    finished = probe(snap, 1e-6, max_steps=1000)
-    assert full.relaxed and full.fire_iterations == 0 and not short.relaxed
-    assert finished.relaxed and finished.fire_iterations > 0
-    assert short.shear_modulus != pytest.approx(full.shear_modulus, rel=1e-3)
-    assert finished.bulk_modulus == pytest.approx(full.bulk_modulus, rel=1e-3)
-    assert finished.shear_modulus == pytest.approx(full.shear_modulus, rel=1e-3)
+    _assert_fire_finish_matches_full_damped_relaxations(snap)

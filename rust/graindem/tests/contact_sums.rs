@@ -11,11 +11,6 @@ use common::frictional_lattice_after_200_steps;
 use graindem::math::Mat3;
 use graindem::measure::{contact_stress, contact_sums, contacts, Scales};
 use graindem::periodic_box::Boundary;
-use graindem::Simulation;
-
-fn scene() -> Simulation {
-    frictional_lattice_after_200_steps(3)
-}
 
 fn close(a: f64, b: f64, what: &str) {
     assert!(
@@ -26,7 +21,7 @@ fn close(a: f64, b: f64, what: &str) {
 
 #[test]
 fn contact_sums_are_the_sums_of_the_contacts() {
-    let sim = scene();
+    let sim = frictional_lattice_after_200_steps(3);
     let Boundary::Periodic(b) = sim.boundary().clone() else {
         unreachable!("the lattice scene is periodic")
     };
@@ -74,7 +69,7 @@ fn contact_sums_are_the_sums_of_the_contacts() {
 
 #[test]
 fn scales_divide_each_value_before_it_is_summed() {
-    let sim = scene();
+    let sim = frictional_lattice_after_200_steps(3);
     let n = sim.particles().len();
     let volume = vec![1.0; n];
     let engine = contact_sums(&sim, Scales::ENGINE, &volume).expect("sums");
