@@ -23,6 +23,16 @@ says which criterion was used, its final value and whether it was met within ``m
 strain probe (:mod:`graindem.protocols.probe`) measures the residual motion against the energy
 and the force changes of its small increment rather than against the whole pre-stressed packing.
 
+``stall_steps`` > 0 stops a relaxation that no longer progresses: one whose criterion, over the
+last ``stall_steps`` steps, never fell below a tenth (:data:`STALL_FACTOR`) of its least value
+before them. :func:`stall_window` derives the window from the damping: the time in which the drag
+would take an underdamped vibration's kinetic energy down by e⁻⁵⁰. Two kinds of state stall, and
+neither is helped by waiting (measured in ``docs/decisions.md``): next to jamming, motion along
+nearly floppy directions of the network, which the drag turns into a creep (the kinetic ratio
+fell 5.8e-4 → 4.8e-4 in 2e5 steps on an N = 9261 state); below jamming, a gas whose energies
+have frozen at round-off (the ratio constant to every digit for 10⁵ steps on N = 512 states).
+The report says whether it stalled.
+
 ``damping`` sets the background damping γ_b for the relaxation only, and ``rotational_damping`` a
 torque −γ_rot ω on every particle (the simulation's own values are put back afterwards;
 :func:`spin_damping` gives the spins the translations' rate). The thesis's γ_b = 0.1 kg/s (Table
@@ -40,6 +50,8 @@ a little, since the tangential springs remember the path.
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +61,11 @@ from graindem.simulation import Simulation
 
 CRITERIA = {"kinetic": 1e-8, "force": 1e-4}
 """The criteria and their default thresholds."""
+STALL_FACTOR = 0.1
+"""A relaxation progresses while its criterion falls below this fraction of its earlier least
+value within each window of ``stall_steps`` steps (module doc)."""
+STALL_EFOLDS = 50.0
+"""The window of :func:`stall_steps` in e-folds of an underdamped vibration's kinetic energy."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +78,7 @@ class RelaxReport:
         value: the criterion's value at the end.
         converged: whether ``value < threshold`` was reached.
         steps: steps taken.
+        stalled: whether it stopped unconverged before ``max_steps`` for want of progress.
         measurement: the state at the end.
     """
 
@@ -70,6 +88,7 @@ class RelaxReport:
     converged: bool
     steps: int
     measurement: Measurement
+    stalled: bool = False
 
 
 DAMPING_RATE_FRACTION = 0.01
@@ -109,6 +128,47 @@ def relaxation_damping(sim: Simulation, fraction: float = DAMPING_RATE_FRACTION)
     return 2.0 * float(m.mean()) * fraction * omega
 
 
+def stall_window(sim: Simulation, damping: float, efolds: float = STALL_EFOLDS) -> int:
+    """The steps in which a background damping γ_b = ``damping`` [kg/s] takes the kinetic
+    energy of an underdamped vibration of a sphere of mean mass m̄ down by e^-``efolds``: its
+    amplitude decays at γ_b/(2m̄), the energy at γ_b/m̄, so the window is efolds m̄/(γ_b Δt)
+    (rounded up). 0 (no window) without damping or particles."""
+    if sim.n == 0 or not damping > 0:
+        return 0
+    return math.ceil(efolds * float(np.mean(sim.mass)) / (float(damping) * sim.dt))
+
+
+class _Progress:
+    """Whether a criterion still progresses: its least value over the last ``window`` steps
+    against :data:`STALL_FACTOR` times its least value before them (``window`` = 0: always).
+    The window's values are kept in a deque of increasing values, so each check costs O(1)
+    on average."""
+
+    def __init__(self, window: int) -> None:
+        self.window = window
+        self.first: int | None = None
+        self.before = math.inf
+        self.recent: deque[tuple[int, float]] = deque()  # values increase front to back
+        self.passed: deque[tuple[int, float]] = deque()  # every value still in the window
+
+    def stalled(self, steps: int, value: float) -> bool:
+        """Adds the value at ``steps`` and says whether the criterion stalled."""
+        if self.window <= 0:
+            return False
+        if self.first is None:
+            self.first = steps
+        while self.recent and self.recent[-1][1] >= value:
+            self.recent.pop()
+        self.recent.append((steps, value))
+        self.passed.append((steps, value))
+        start = steps - self.window
+        while self.passed[0][0] <= start:
+            self.before = min(self.before, self.passed.popleft()[1])
+        while self.recent[0][0] <= start:
+            self.recent.popleft()
+        return steps - self.first >= self.window and self.recent[0][1] > STALL_FACTOR * self.before
+
+
 def spin_damping(sim: Simulation, damping: float) -> float:
     """γ_rot = γ_b Ī/m̄ [kg·m²/s]: the rotational damping whose rate γ_rot/(2Ī) on a sphere
     of mean inertia Ī is the rate γ_b/(2m̄) of the background damping ``damping`` on one of
@@ -140,9 +200,11 @@ def relax(
     rotational_damping: float | None = None,
     reference_energy: float | None = None,
     reference_force: float | None = None,
+    stall_steps: int = 0,
 ) -> RelaxReport:
     """Runs ``sim`` at a fixed box until ``criterion`` falls below ``threshold`` (checked every
-    ``check_every`` steps, after at least ``min_steps``) or ``max_steps`` have passed; with
+    ``check_every`` steps, after at least ``min_steps``), ``max_steps`` have passed, or, with
+    ``stall_steps`` > 0, the criterion made no progress in that many steps (module doc); with
     ``damping`` γ_b [kg/s] and ``rotational_damping`` γ_rot [kg·m²/s] (e.g.
     :func:`spin_damping`) during the relaxation."""
     if criterion not in CRITERIA:
@@ -151,7 +213,7 @@ def relax(
     if not (isinstance(threshold, int | float) and np.isfinite(threshold) and threshold > 0):
         raise ValueError(f"threshold: = {threshold!r} must be a finite number > 0")
     for name, v in (("max_steps", max_steps), ("check_every", check_every),
-                    ("min_steps", min_steps)):
+                    ("min_steps", min_steps), ("stall_steps", stall_steps)):
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
             raise ValueError(f"{name}: = {v!r} must be an integer >= 0")
     if check_every == 0:
@@ -170,15 +232,19 @@ def relax(
     first = check_every if criterion == "kinetic" else 0
     steps = 0
     passes = 0
+    progress = _Progress(stall_steps)
     try:
         while True:
             value = criterion_value(balance(sim), sim.n, criterion,
                                     reference_energy=reference_energy,
                                     reference_force=reference_force)
             passes = passes + 1 if value < threshold and steps >= first else 0
-            if (passes >= needed and steps >= min_steps) or steps >= max_steps:
+            stalled = steps >= first and progress.stalled(steps, value)
+            converged = passes >= needed and steps >= min_steps
+            if converged or stalled or steps >= max_steps:
                 return RelaxReport(criterion, float(threshold), float(value),
-                                   bool(value < threshold), steps, measure(sim))
+                                   bool(value < threshold), steps, measure(sim),
+                                   stalled and not converged)
             n = min(check_every, max_steps - steps)
             sim.run(n)
             steps += n
