@@ -27,7 +27,7 @@ from graindem.packing import fcc_crystal, fcc_moduli, random_sample
 from graindem.protocols.base import restore, take_snapshot
 from graindem.protocols.prepare import prepare
 from graindem.protocols.probe import amplitude_scan, probe, strain_increment
-from graindem.protocols.relax import relax, relaxation_damping, spin_damping
+from graindem.protocols.relax import relax, relaxation_damping, spin_damping, stall_window
 
 
 @pytest.mark.parametrize("relative_overlap", [1e-4, 1e-3, 1e-2])
@@ -264,3 +264,43 @@ def test_fire_finishes_frictional_relaxations_to_a_neighbouring_static_state():
     s = random_sample(500, mean_radius=1e-3, polydispersity=3, materials=[glass], seed=41)
     snap = prepare(s, snapshot_fractions=[0.8], record_every=500).snapshots[0]
     _assert_fire_finish_matches_full_damped_relaxations(snap)
+
+
+def test_an_overdamped_relaxation_stalls_and_is_finished_by_fire(static_snapshot):
+    """At 100 times the relaxation damping the motion is overdamped: the kinetic ratio falls
+    because the spheres creep, not because they are static, and the damped relaxations meet
+    the kinetic criterion with G off by 3e-3. With the fallback, a relaxation that falls less
+    than tenfold within 50 e-folds of the damping (581 steps here) is finished by FIRE, and
+    the moduli are those of the default probe to the criterion's 1e-3 (measured: 3e-6 in B,
+    1.1e-4 in G), in a fifth of the damped steps."""
+    gamma = 100 * relaxation_damping(restore(static_snapshot))
+    reference = probe(static_snapshot, 1e-6)
+    creep = probe(static_snapshot, 1e-6, damping=gamma, fallback="none")
+    finished = probe(static_snapshot, 1e-6, damping=gamma)
+    assert creep.relaxed and creep.fire_iterations == 0
+    assert creep.shear_modulus != pytest.approx(reference.shear_modulus, rel=1e-3)
+    assert finished.relaxed and finished.fire_iterations > 0
+    assert finished.relaxation_steps < creep.relaxation_steps
+    assert finished.bulk_modulus == pytest.approx(reference.bulk_modulus, rel=1e-3)
+    assert finished.shear_modulus == pytest.approx(reference.shear_modulus, rel=1e-3)
+
+
+def test_an_unjammed_packing_is_given_up_when_its_relaxation_stalls():
+    """The gas of the test above, below jamming, comes to rest with its energies frozen at
+    round-off: its first relaxation stops one stall window after its last progress, far short
+    of the cap of 2e5 steps that it runs to without the fallback, with the same zero moduli."""
+    from graindem.protocols.base import Phase, run_phase
+
+    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
+    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
+    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    start = sim._engine.export_state()
+    window = stall_window(sim, relaxation_damping(sim))
+    given_up = probe(sim, 1e-6)
+    sim._engine.import_state(start)
+    capped = probe(sim, 1e-6, fallback="none")
+    assert capped.relaxation_steps == 200_000 and not capped.relaxed
+    assert window < given_up.relaxation_steps < 2 * window and not given_up.relaxed
+    assert given_up.fire_iterations == 0 and given_up.coordination_nonrattler == 0
+    for res in (given_up, capped):
+        assert res.bulk_modulus == 0.0 and res.shear_modulus == 0.0

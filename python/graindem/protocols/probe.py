@@ -49,14 +49,18 @@ fell only from 5.8e-4 to 4.8e-4 in 2e5 steps, far above its bound of 1e-6. That 
 ring-down of a vibration (a mode underdamped at 1 % of ω_c loses its kinetic energy a thousand
 times faster) but motion along a nearly floppy direction of the marginal network, which the
 drag turns into a slow creep (overdamped, at a rate ~m ω²/γ_b). So with ``fallback = 'fire'``
-(the default) a relaxation still short of its criterion after ``max_steps`` is finished by FIRE
+(the default) a relaxation still short of its criterion after ``max_steps``, or stalled before
+(its criterion fell less than tenfold in 50 e-folds of the damping,
+:func:`graindem.protocols.relax.stall_window`), is finished by FIRE
 (:func:`graindem.protocols.fire.settle`, at most ``max_steps`` iterations) to
 max_i max(|F_i|, |T_i|/r_i) below the force threshold of the same relaxation (:data:`CRITERIA`,
 :data:`INCREMENT_CRITERIA`, or ``threshold`` for ``criterion = 'force'``) times its reference
 force, and the damped relaxation then runs again to confirm its own criterion. On that state
-FIRE took 1.5e4 iterations and the confirmation 1000 steps (ratio 3e-13). A relaxation that
-meets its criterion within ``max_steps`` never reaches FIRE, so those states keep their bits;
-``fallback = 'none'`` keeps the damped relaxation alone. Without friction the static state
+FIRE took 1.5e4 iterations and the confirmation 1000 steps (ratio 3e-13). A gas below jamming
+stalls too, its energies frozen at round-off: with no load-bearing network left it is given up
+there (zero moduli) rather than at ``max_steps``. A relaxation that meets its criterion before
+it stalls never reaches FIRE, so those states keep their bits; ``fallback = 'none'`` keeps the
+damped relaxation alone, to ``max_steps``. Without friction the static state
 does not depend on the path; with friction FIRE's path (undamped, steered by the force) ends
 in a neighbouring static state, as another damping would (``docs/decisions.md``).
 
@@ -86,6 +90,7 @@ from graindem.protocols.relax import (
     relax,
     relaxation_damping,
     spin_damping,
+    stall_window,
 )
 from graindem.simulation import Simulation
 
@@ -95,8 +100,9 @@ INCREMENT_CRITERIA = {"kinetic": 1e-6, "force": 1e-3}
 """Default thresholds of the relaxation criteria measured against the increment (its work and
 its contact-force change) rather than against the packing."""
 FALLBACKS = ("fire", "none")
-"""What finishes a damped relaxation that missed its criterion within ``max_steps``: FIRE to the
-same relaxation's force criterion and a second damped check, or nothing (module doc)."""
+"""What finishes a damped relaxation that stalled or missed its criterion within ``max_steps``:
+FIRE to the same relaxation's force criterion and a second damped check, or nothing (module
+doc)."""
 SCAN_AMPLITUDES = tuple(float(a) for a in np.logspace(-7, -2, 11))
 """Amplitudes of :func:`amplitude_scan`, 1e-7 … 1e-2 (Fig. 5.3)."""
 
@@ -261,8 +267,9 @@ class _Tally:
 
 def _relax(sim: Simulation, fallback: str, force_threshold: float,
            **settings) -> tuple[RelaxReport, int]:
-    """:func:`relax` with ``settings``; if it ends short of its criterion on a state that is
-    still jammed (C* > 0) and ``fallback`` is 'fire', FIRE brings it to
+    """:func:`relax` with ``settings``; if it ends short of its criterion (stalled or at
+    ``max_steps``) on a state that is still jammed (C* > 0) and ``fallback`` is 'fire', FIRE
+    brings it to
     max_i max(|F_i|, |T_i|/r_i) < ``force_threshold`` × the reference force
     (``settings['reference_force']``, else ⟨|f_n|⟩) and :func:`relax` checks the result.
     Returns the last report, its steps those of both damped runs, and the FIRE iterations."""
@@ -319,8 +326,8 @@ def probe(
             one).
         check_every: steps between checks of the criterion.
         ramp_steps: 0 applies each increment at once; > 0 over that many steps.
-        fallback: 'fire' finishes a relaxation that missed its criterion within ``max_steps``
-            by FIRE, 'none' leaves it unrelaxed (:data:`FALLBACKS`, module doc).
+        fallback: 'fire' finishes a relaxation that stalled or missed its criterion within
+            ``max_steps`` by FIRE, 'none' leaves it unrelaxed (:data:`FALLBACKS`, module doc).
     """
     a = _check_amplitude(amplitude)
     modes = _check_modes(modes)
@@ -343,7 +350,8 @@ def probe(
     gamma = relaxation_damping(sim) if damping is None else float(damping)
     settings = {"criterion": criterion, "damping": gamma,
                 "rotational_damping": spin_damping(sim, gamma), "max_steps": max_steps,
-                "check_every": check_every}
+                "check_every": check_every,
+                "stall_steps": stall_window(sim, gamma) if fallback == "fire" else 0}
     base_force = _force_threshold(criterion, base_threshold, CRITERIA)
     increment_force = _force_threshold(criterion, threshold, INCREMENT_CRITERIA)
 

@@ -384,9 +384,10 @@ class Relaxation(_Node):
         max_steps: step limit of each relaxation (time steps; FIRE iterations for the
             linear-response probe's relaxation and for each trial of the search for a state
             given by pressure).
-        fallback: dynamic probe: 'fire' (default) finishes a damped relaxation still short of
-            its criterion after ``max_steps`` by FIRE, then checks it again; 'none' leaves it
-            unrelaxed (:func:`graindem.protocols.probe.probe`).
+        fallback: dynamic probe: 'fire' (default) finishes a damped relaxation that stalled
+            or is still short of its criterion after ``max_steps`` by FIRE, then checks it
+            again; 'none' leaves it unrelaxed, at ``max_steps``
+            (:func:`graindem.protocols.probe.probe`).
         check_every: steps between checks.
         pressure_tolerance: states given by pressure: the relative tolerance |P − P*|/P* of
             the static state (:func:`graindem.protocols.target_pressure.reach_pressure`).

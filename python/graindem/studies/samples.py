@@ -22,12 +22,13 @@ from typing import Any
 from graindem.materials import Material
 from graindem.studies.config import PRESETS, ContactLaw, Packing, Preparation, Probe, Study
 
-KEY_VERSION = 5
+KEY_VERSION = 6
 """Bumped whenever the meaning of a sample's parameters or of its results changes, so old
 results are not reused (3: frictional rattlers are spheres with fewer than 2 contacts, and the
 linear-response probe relaxes by :func:`graindem.protocols.fire.settle`; 4: pairs with μ_s = 0
 carry no tangential spring in the linear response; 5: the dynamic probe finishes a relaxation
-that missed its criterion by FIRE, and its rows count the FIRE iterations)."""
+that missed its criterion by FIRE, and its rows count the FIRE iterations; 6: it hands a
+relaxation to FIRE as soon as it stalls, and gives up a stalled unjammed one)."""
 
 PARAMETER_COLUMNS = ("friction", "rubber_fraction", "rubber_stiffness", "seed")
 """The sweep axes, in the order the final table is sorted by."""
