@@ -270,7 +270,7 @@ def test_an_overdamped_relaxation_stalls_and_is_finished_by_fire(static_snapshot
     """At 100 times the relaxation damping the motion is overdamped: the kinetic ratio falls
     because the spheres creep, not because they are static, and the damped relaxations meet
     the kinetic criterion with G off by 3e-3. With the fallback, a relaxation that falls less
-    than tenfold within 50 e-folds of the damping (581 steps here) is finished by FIRE, and
+    than twofold within 50 e-folds of the damping (581 steps here) is finished by FIRE, and
     the moduli are those of the default probe to the criterion's 1e-3 (measured: 3e-6 in B,
     1.1e-4 in G), in a fifth of the damped steps."""
     gamma = 100 * relaxation_damping(restore(static_snapshot))

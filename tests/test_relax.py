@@ -1,6 +1,6 @@
 """The relaxation's stall test (:mod:`graindem.protocols.relax`): a relaxation whose criterion
-fell less than tenfold in a window of 50 e-folds of the damping stops, and one that progresses
-does not.
+did not halve in a window of 50 e-folds of the damping stops, and one that progresses does
+not.
 
 The window's rule is checked on exact sequences (a decay at the damping's own rate, a creep, a
 plateau that ends within the window, a frozen value), then on a real case: below jamming, a gas
@@ -48,15 +48,16 @@ def test_a_frozen_value_stalls_one_window_after_the_first_check():
     assert _first_stall([2.0] * 100) == CHECK + WINDOW
 
 
-def test_a_creep_slower_than_tenfold_per_window_stalls():
-    """A decay of 5x per window (0.7 e-folds where the drag allows 50) is a creep."""
+def test_a_creep_slower_than_twofold_per_window_stalls():
+    """A decay of 1.5x per window (0.4 e-folds where the drag allows 50) is a creep; one of
+    2.5x per window is slow but goes on."""
     steps = np.arange(1, 200) * CHECK
-    assert _first_stall(5.0 ** (-steps / WINDOW)) == CHECK + WINDOW
-    assert _first_stall(20.0 ** (-steps / WINDOW)) is None
+    assert _first_stall(1.5 ** (-steps / WINDOW)) == CHECK + WINDOW
+    assert _first_stall(2.5 ** (-steps / WINDOW)) is None
 
 
 def test_a_plateau_that_ends_within_the_window_is_progress():
-    """Fluctuations around 2e-3 for most of a window, then a fall below a tenth of the least
+    """Fluctuations above 2e-3 for most of a window, then a fall below half of the least
     value before: not a stall. The same plateau a little longer than the window: a stall."""
     rng = np.random.default_rng(0)
     plateau = 2e-3 * (1 + 4 * rng.random(WINDOW // CHECK - 2))

@@ -50,19 +50,22 @@ ring-down of a vibration (a mode underdamped at 1 % of ω_c loses its kinetic en
 times faster) but motion along a nearly floppy direction of the marginal network, which the
 drag turns into a slow creep (overdamped, at a rate ~m ω²/γ_b). So with ``fallback = 'fire'``
 (the default) a relaxation still short of its criterion after ``max_steps``, or stalled before
-(its criterion fell less than tenfold in 50 e-folds of the damping,
+(its criterion did not halve in 50 e-folds of the damping,
 :func:`graindem.protocols.relax.stall_window`), is finished by FIRE
 (:func:`graindem.protocols.fire.settle`, at most ``max_steps`` iterations) to
 max_i max(|F_i|, |T_i|/r_i) below the force threshold of the same relaxation (:data:`CRITERIA`,
 :data:`INCREMENT_CRITERIA`, or ``threshold`` for ``criterion = 'force'``) times its reference
-force, and the damped relaxation then runs again to confirm its own criterion. On that state
-FIRE took 1.5e4 iterations and the confirmation 1000 steps (ratio 3e-13). A gas below jamming
-stalls too, its energies frozen at round-off: with no load-bearing network left it is given up
-there (zero moduli) rather than at ``max_steps``. A relaxation that meets its criterion before
-it stalls never reaches FIRE, so those states keep their bits; ``fallback = 'none'`` keeps the
-damped relaxation alone, to ``max_steps``. Without friction the static state
-does not depend on the path; with friction FIRE's path (undamped, steered by the force) ends
-in a neighbouring static state, as another damping would (``docs/decisions.md``).
+force, and the damped relaxation then runs again, up to ``max_steps``, to confirm its own
+criterion. On that state FIRE took 1.5e4 iterations and the confirmation 1000 steps (ratio
+3e-13). A gas below jamming stalls too, its energies frozen at round-off: with no load-bearing
+network left it is given up there (zero moduli) rather than at ``max_steps``. A relaxation
+that meets its criterion before it stalls never reaches FIRE, so those states keep their bits;
+``fallback = 'none'`` keeps the damped relaxation alone, to ``max_steps``. Without friction
+the static state an increment relaxes to does not depend on the path; with friction FIRE's
+path (undamped, steered by the force) ends in a neighbouring static state, as another damping
+would (``docs/decisions.md``). The first relaxation, from the moving snapshot, is another
+matter: any other path, FIRE or another damping, may end in another realization (at
+N = 9261 one sample's G* spreads by 3–11 % that way, ``docs/results.md``, section (a′)).
 
 Measured with the defaults (N = 1000, W = 3, Table 5.1, frictionless, ν = 0.70, P* = 0.018,
 kinetic criterion): B* = 0.4088 and G* = 0.0707 against affine 0.537 and 0.296; loading and
@@ -271,7 +274,8 @@ def _relax(sim: Simulation, fallback: str, force_threshold: float,
     ``max_steps``) on a state that is still jammed (C* > 0) and ``fallback`` is 'fire', FIRE
     brings it to
     max_i max(|F_i|, |T_i|/r_i) < ``force_threshold`` × the reference force
-    (``settings['reference_force']``, else ⟨|f_n|⟩) and :func:`relax` checks the result.
+    (``settings['reference_force']``, else ⟨|f_n|⟩) and :func:`relax` checks the result
+    (without the stall test: up to ``max_steps``).
     Returns the last report, its steps those of both damped runs, and the FIRE iterations."""
     report = relax(sim, **settings)
     if report.converged or fallback == "none" \
@@ -283,7 +287,8 @@ def _relax(sim: Simulation, fallback: str, force_threshold: float,
     # FIRE's criterion is max_i max(|F_i|, |T_i|/r_i) over ⟨|f_c|⟩, the whole contact force.
     ftol = force_threshold * reference / residual(sim)["mean_contact_force"]
     _, _, iterations = settle(sim, ftol, settings["max_steps"])
-    check = relax(sim, **settings)
+    # The check runs to max_steps: after FIRE a slow convergence is still a convergence.
+    check = relax(sim, **{**settings, "stall_steps": 0})
     return replace(check, steps=report.steps + check.steps), iterations
 
 

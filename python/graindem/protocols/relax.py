@@ -24,7 +24,7 @@ strain probe (:mod:`graindem.protocols.probe`) measures the residual motion agai
 and the force changes of its small increment rather than against the whole pre-stressed packing.
 
 ``stall_steps`` > 0 stops a relaxation that no longer progresses: one whose criterion, over the
-last ``stall_steps`` steps, never fell below a tenth (:data:`STALL_FACTOR`) of its least value
+last ``stall_steps`` steps, never fell below half (:data:`STALL_FACTOR`) of its least value
 before them. :func:`stall_window` derives the window from the damping: the time in which the drag
 would take an underdamped vibration's kinetic energy down by e⁻⁵⁰. Two kinds of state stall, and
 neither is helped by waiting (measured in ``docs/decisions.md``): next to jamming, motion along
@@ -61,9 +61,12 @@ from graindem.simulation import Simulation
 
 CRITERIA = {"kinetic": 1e-8, "force": 1e-4}
 """The criteria and their default thresholds."""
-STALL_FACTOR = 0.1
+STALL_FACTOR = 0.5
 """A relaxation progresses while its criterion falls below this fraction of its earlier least
-value within each window of ``stall_steps`` steps (module doc)."""
+value within each window of ``stall_steps`` steps (module doc). Traced on every relaxation of
+23 probes (N = 512, μ = 0–0.5, ν = 0.80 down to below jamming, ``docs/decisions.md``): at 0.5
+none that converged within its cap would have been stopped; at 0.1 one was, after a plateau of
+6e4 steps that ended by itself."""
 STALL_EFOLDS = 50.0
 """The window of :func:`stall_steps` in e-folds of an underdamped vibration's kinetic energy."""
 
