@@ -272,7 +272,7 @@ def test_an_overdamped_relaxation_stalls_and_is_finished_by_fire(static_snapshot
     the kinetic criterion with G off by 3e-3. With the fallback, a relaxation that falls less
     than twofold within 50 e-folds of the damping (581 steps here) is finished by FIRE, and
     the moduli are those of the default probe to the criterion's 1e-3 (measured: 3e-6 in B,
-    1.1e-4 in G), in a fifth of the damped steps."""
+    1.1e-4 in G), in a third of the damped steps (24500 against 67500)."""
     gamma = 100 * relaxation_damping(restore(static_snapshot))
     reference = probe(static_snapshot, 1e-6)
     creep = probe(static_snapshot, 1e-6, damping=gamma, fallback="none")
