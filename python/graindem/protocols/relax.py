@@ -68,7 +68,7 @@ value within each window of ``stall_steps`` steps (module doc). Traced on every 
 none that converged within its cap would have been stopped; at 0.1 one was, after a plateau of
 6e4 steps that ended by itself."""
 STALL_EFOLDS = 50.0
-"""The window of :func:`stall_steps` in e-folds of an underdamped vibration's kinetic energy."""
+"""The window of :func:`stall_window` in e-folds of an underdamped vibration's kinetic energy."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,8 @@ def stall_window(sim: Simulation, damping: float, efolds: float = STALL_EFOLDS) 
 
 class _Progress:
     """Whether a criterion still progresses: its least value over the last ``window`` steps
-    against :data:`STALL_FACTOR` times its least value before them (``window`` = 0: always).
+    against :data:`STALL_FACTOR` times its least value before them (``window`` = 0: never
+    stalls).
     The window's values are kept in a deque of increasing values, so each check costs O(1)
     on average."""
 
