@@ -144,9 +144,8 @@ def stall_window(sim: Simulation, damping: float, efolds: float = STALL_EFOLDS) 
 class _Progress:
     """Whether a criterion still progresses: its least value over the last ``window`` steps
     against :data:`STALL_FACTOR` times its least value before them (``window`` = 0: never
-    stalls).
-    The window's values are kept in a deque of increasing values, so each check costs O(1)
-    on average."""
+    stalls). The window's values are kept in a deque of increasing values, so each check
+    costs O(1) on average."""
 
     def __init__(self, window: int) -> None:
         self.window = window
