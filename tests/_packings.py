@@ -4,7 +4,8 @@ Random sequential addition places N spheres (radii uniform in [r_min, W r_min], 
 ν₀ = 0.3 without overlap; the cube is then shrunk affinely (``deform_box_to``) in small steps,
 each followed by a FIRE relaxation, up to ν_max, and expanded back to the requested fractions:
 the decompression branch of thesis §5.3.1, done quasi-statically so that a test packing costs
-seconds. Frictionless preparation unless a frictional material is given.
+seconds. Frictionless preparation unless a frictional material is given. Beside them,
+:func:`sub_jamming_gas`: a packing compressed by dynamics to a fraction below its jamming point.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from graindem import LINEAR_GLASS, THESIS_TIME_STEP, Material, Simulation
+from graindem.packing import random_sample
+from graindem.protocols.base import Phase, run_phase
 from graindem.protocols.fire import minimize
 
 
@@ -102,3 +105,14 @@ ISOTROPIC = np.eye(3) / 3
 """Isotropic compression with tr ε = 1: B = tr δσ / 3 (eq. 5.11)."""
 PURE_SHEAR = np.diag([0.5, -0.5, 0.0])
 """Pure shear with ε_xx − ε_yy = 1: G_xy = (δσ_xx − δσ_yy)/2 (eq. 5.12)."""
+
+
+def sub_jamming_gas() -> Simulation:
+    """N = 100 (W = 3, Table 5.1 glass, seed 3) compressed from ν = 0.3 to 0.60 in 2000 steps
+    of dynamics at γ_b = 0.1 kg/s: below its jamming point, the spheres still touching and
+    moving. Relaxed, it comes to rest with no load-bearing network (C* = 0), its energies
+    frozen at round-off."""
+    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
+    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
+    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    return sim

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import polars as pl
 import pytest
+from _packings import sub_jamming_gas
 
 from graindem import GLASS, LINEAR_GLASS
 from graindem.measure import measure
@@ -212,11 +213,7 @@ def test_an_unjammed_packing_has_zero_moduli_after_one_relaxation():
     """Compressed to ν = 0.60, below this packing's jamming point, the spheres still touch
     after the first relaxation but none is held (C* = 0): the moduli are zero, returned
     without the further relaxations, which such a state would meet only at rest."""
-    from graindem.protocols.base import Phase, run_phase
-
-    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
-    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
-    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    sim = sub_jamming_gas()
     res = probe(sim, 1e-6, max_steps=5000)
     assert res.contact_count > 0 and res.coordination_nonrattler == 0
     assert res.bulk_modulus == 0.0 and res.shear_modulus == 0.0
@@ -289,11 +286,7 @@ def test_an_unjammed_packing_is_given_up_when_its_relaxation_stalls():
     """The gas of the test above, below jamming, comes to rest with its energies frozen at
     round-off: its first relaxation stops one stall window after its last progress, far short
     of the cap of 2e5 steps that it runs to without the fallback, with the same zero moduli."""
-    from graindem.protocols.base import Phase, run_phase
-
-    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
-    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
-    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    sim = sub_jamming_gas()
     start = sim._engine.export_state()
     window = stall_window(sim, relaxation_damping(sim))
     given_up = probe(sim, 1e-6)

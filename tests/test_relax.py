@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
+from _packings import sub_jamming_gas
 
 from graindem import LINEAR_GLASS
 from graindem.packing import random_sample
-from graindem.protocols.base import Phase, run_phase
 from graindem.protocols.relax import (
     STALL_EFOLDS,
     _Progress,
@@ -87,9 +87,7 @@ def test_a_relaxation_that_no_longer_progresses_stops():
     energies freeze at round-off. Without the stall test its relaxation runs to the cap of
     1e5 steps, unrelaxed; with the window it stops unrelaxed one window after its criterion
     last made progress, with no load-bearing network (C* = 0)."""
-    s = random_sample(100, mean_radius=1e-3, polydispersity=3, materials=[LINEAR_GLASS], seed=3)
-    sim = s.simulation(law="linear", dt=1e-8, background_damping=0.1)
-    run_phase(sim, Phase("compress", 2000, volume_fraction=0.60))
+    sim = sub_jamming_gas()
     gamma = relaxation_damping(sim)
     window = stall_window(sim, gamma)
     start = sim._engine.export_state()

@@ -272,11 +272,10 @@ def _relax(sim: Simulation, fallback: str, force_threshold: float,
            **settings) -> tuple[RelaxReport, int]:
     """:func:`relax` with ``settings``; if it ends short of its criterion (stalled or at
     ``max_steps``) on a state that is still jammed (C* > 0) and ``fallback`` is 'fire', FIRE
-    brings it to
-    max_i max(|F_i|, |T_i|/r_i) < ``force_threshold`` × the reference force
+    brings it to max_i max(|F_i|, |T_i|/r_i) < ``force_threshold`` × the reference force
     (``settings['reference_force']``, else ⟨|f_n|⟩) and :func:`relax` checks the result
-    (without the stall test: up to ``max_steps``).
-    Returns the last report, its steps those of both damped runs, and the FIRE iterations."""
+    (without the stall test: up to ``max_steps``). Returns the last report, its steps those
+    of both damped runs, and the FIRE iterations."""
     report = relax(sim, **settings)
     if report.converged or fallback == "none" \
             or report.measurement.coordination_nonrattler == 0:
