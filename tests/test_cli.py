@@ -10,7 +10,8 @@ from pathlib import Path
 import polars as pl
 import pytest
 
-from graindem.cli import main
+from graindem.cli import duration, main, timing_line
+from graindem.studies import Sweep, SweepTiming
 
 STUDY = """
 name = "collisions"
@@ -63,6 +64,58 @@ def test_status_runs_nothing_and_counts_the_stages(study_file, tmp_path, capsys)
     assert main([*argv, "--quick", "--status"]) == 0  # the quick study's 2 × (1 + 2)
     assert capsys.readouterr().out.strip() == (
         f"collisions: 6 of 6 stages done, 2 of 2 samples stored in {out}")
+
+
+def test_status_projects_the_stages_left_from_those_timed(tmp_path, capsys):
+    """The built-in function times its stages: after a run of TINY (two samples of two states)
+    with one sample's result then deleted, ``--status`` projects its three stages at the mean
+    of the other sample's, and says that nothing is left once it is computed again."""
+    from test_sweep import TINY
+
+    from graindem.studies import Study
+
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    out = tmp_path / "out"
+    argv = ["study", str(path), "--out", str(out), "--workers", "0", "--no-progress"]
+    assert main(argv) == 0
+    sweep = Sweep(Study.from_toml(TINY), out)
+    lost = sweep.samples[1]
+    sweep.result_path(lost).unlink()
+    sweep.seconds_path(lost).unlink()
+    capsys.readouterr()
+    assert main([*argv, "--status"]) == 0
+    counts, time_line = capsys.readouterr().out.strip().splitlines()
+    assert counts == f"tiny: 3 of 6 stages done, 1 of 2 samples stored in {out}"
+    timing = sweep.timing()
+    assert (len(timing.preparations), len(timing.states)) == (1, 2)
+    assert time_line == timing_line(timing)
+    assert time_line.startswith("time: 1 preparation timed, ")
+    assert f"the 3 stages left ≈ {duration(timing.remaining())} of one worker" in time_line
+    assert main(argv) == 0
+    assert "time: 1 preparation timed" in capsys.readouterr().err  # at the start of the run
+    assert main([*argv, "--status"]) == 0
+    time_line = capsys.readouterr().out.strip().splitlines()[1]
+    assert time_line.startswith("time: 2 preparations timed, ")
+    assert time_line.endswith("4 probed states timed, "
+                              f"{duration(sum(sweep.timing().states) / 4)} each on average; "
+                              "nothing left")
+
+
+def test_the_time_line_reads_the_projection():
+    assert timing_line(SweepTiming((600.0, 840.0), (40.0, 60.0), 1, 6), workers=2) == (
+        "time: 2 preparations timed, 12 min each on average; 2 probed states timed, 50 s each "
+        "on average; the 7 stages left ≈ 17 min of one worker (8.5 min on 2)")
+    assert timing_line(SweepTiming((600.0,), (), 0, 2)) == (
+        "time: 1 preparation timed, 10 min each on average; the 2 stages left: no probed "
+        "state timed yet")
+    assert timing_line(SweepTiming((), (30.0,), 1, 0)) == (
+        "time: 1 probed state timed, 30 s each on average; the 1 stage left: no preparation "
+        "timed yet")
+    assert timing_line(SweepTiming((), (30.0,), 0, 0)) == (
+        "time: 1 probed state timed, 30 s each on average; nothing left")
+    assert [duration(s) for s in (0.5, 59.0, 90.0, 5400.0, 9e5)] == [
+        "0.5 s", "59 s", "1.5 min", "1.5 h", "250 h"]
 
 
 def test_quick_runs_the_small_version(study_file, tmp_path, capsys, monkeypatch):

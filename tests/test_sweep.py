@@ -23,7 +23,7 @@ import polars as pl
 import pytest
 
 from graindem import Simulation
-from graindem.studies import Study, Sweep, SweepError, SweepProgress
+from graindem.studies import Study, Sweep, SweepError, SweepProgress, SweepTiming
 from graindem.studies.elastic import whole_counts
 from graindem.studies.samples import Sample
 
@@ -538,8 +538,9 @@ def test_an_interrupted_sample_resumes_from_its_finished_states(tmp_path, monkey
 
     sweep, reference = _interrupted_at_probe(tmp_path, monkeypatch, 2)
     work = sweep.work_path(sweep.samples[0])
-    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "state0.npz",
-                                                      "state1.npz", "states.json"]
+    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "seconds.json",
+                                                      "state0.npz", "state1.npz",
+                                                      "states.json"]
 
     def counted(calls, fn):
         return lambda *a, **k: (calls.append(1), fn(*a, **k))[1]
@@ -610,6 +611,70 @@ def test_progress_counts_each_preparation_and_probed_state_kept_or_stored(tmp_pa
     assert sweep.progress().stages_done == 4
     sweep.run(workers=0, progress=False)
     assert sweep.progress() == SweepProgress(6, 6, 2, 2)
+
+
+def _slowed(monkeypatch, preparation: float, probe: float) -> None:
+    """The built-in function's preparation and probe each made longer by a sleep."""
+    from graindem.studies import elastic
+
+    def slower(fn, seconds):
+        return lambda *a, **k: (time.sleep(seconds), fn(*a, **k))[1]
+
+    monkeypatch.setattr(elastic, "run_preparation", slower(elastic.run_preparation, preparation))
+    monkeypatch.setattr(elastic, "probe_state", slower(elastic.probe_state, probe))
+
+
+def test_stage_times_are_kept_with_each_result_and_project_the_stages_left(tmp_path,
+                                                                           monkeypatch):
+    """Interrupted at its third probe, TINY has one sample stored (its three stage times kept
+    beside its result) and one with its preparation kept: the two probed states left are
+    projected at the mean of the two timed. Each time covers its stage, sleep included; a
+    finished sweep keeps all six and has nothing left."""
+    _slowed(monkeypatch, preparation=0.3, probe=0.2)
+    sweep, _ = _interrupted_at_probe(tmp_path, monkeypatch, 3)
+    first, second = sweep.samples
+    assert sorted(json.loads(sweep.seconds_path(first).read_text())) == [
+        "preparation", "state0", "state1"]
+    assert sorted(json.loads((sweep.work_path(second) / "seconds.json").read_text())) == [
+        "preparation"]
+    timing = sweep.timing()
+    assert (len(timing.preparations), len(timing.states)) == (2, 2)
+    assert (timing.preparations_left, timing.states_left) == (0, 2)
+    assert min(timing.preparations) >= 0.3 and min(timing.states) >= 0.2
+    assert timing.remaining() == 2 * sum(timing.states) / 2
+    sweep.run(workers=0, progress=False)
+    timing = sweep.timing()
+    assert (len(timing.preparations), len(timing.states)) == (2, 4)
+    assert (timing.preparations_left, timing.states_left, timing.remaining()) == (0, 0, 0.0)
+    assert not (sweep.out / "partial").exists()
+
+
+def test_damaged_stage_times_count_nothing_and_fail_nothing(tmp_path):
+    """The times only inform a projection: a file that is not JSON, or entries that are not
+    finite times ≥ 0, are left out, and the status still answers."""
+    from graindem.studies.progress import stage_seconds
+
+    path = tmp_path / "seconds.json"
+    path.write_text('{"preparation": 2.5, "state0": -1, "state1": "x", "state2": NaN, '
+                    '"state3": true, "state4": 3, "state5": Infinity}')
+    assert stage_seconds(path) == {"preparation": 2.5, "state4": 3.0}
+    path.write_text("[1, 2]")
+    assert stage_seconds(path) == {}
+    path.write_text("not json")
+    assert stage_seconds(path) == {}
+    assert stage_seconds(tmp_path / "missing.json") == {}
+    sweep = Sweep(small_study(), tmp_path / "out")  # 6 samples of 2 states
+    work = sweep.work_path(sweep.samples[0])
+    work.mkdir(parents=True)
+    (work / "seconds.json").write_text("not json")
+    assert sweep.timing() == SweepTiming((), (), 6, 12)
+
+
+def test_the_projection_takes_each_kind_of_stage_at_its_own_mean():
+    assert SweepTiming((10.0, 20.0), (1.0, 2.0, 3.0), 1, 4).remaining() == 15 + 4 * 2
+    assert SweepTiming((10.0,), (), 0, 0).remaining() == 0.0
+    assert SweepTiming((10.0,), (), 0, 3).remaining() is None  # no probed state timed yet
+    assert SweepTiming((), (2.0,), 1, 3).remaining() is None
 
 
 def test_progress_bar_moves_within_a_sample_and_ends_full(tmp_path, monkeypatch, capsys):

@@ -11,7 +11,9 @@
 ``study`` runs the sweep a study file describes (:mod:`graindem.studies`): every sample is
 stored as soon as it is done, so the same command after an interruption continues where it
 stopped; the table goes to ``DIR/table.parquet`` and ``DIR/table.csv``. With ``--status`` it
-runs nothing and prints how far the study in ``DIR`` has got (a running one too). ``prepare``
+runs nothing and prints how far the study in ``DIR`` has got (a running one too) and, once
+some stages are timed, how long the stages left take one worker at the mean of those timed
+(:meth:`~graindem.studies.Sweep.timing`). ``prepare``
 runs the preparation (§5.3.1) of one sample of a study — the first value of each axis unless
 chosen — and writes its time series and a checkpoint of each probed state; ``probe`` measures B
 and G of such a checkpoint (§5.3.2) with the probe settings ``prepare`` recorded in it (those
@@ -38,7 +40,14 @@ import polars as pl
 
 from graindem.studies.config import PRESETS, Probe, Study
 from graindem.studies.samples import Sample, samples
-from graindem.studies.sweep import Sweep, SweepError, SweepInterrupted, function_name
+from graindem.studies.sweep import (
+    Sweep,
+    SweepError,
+    SweepInterrupted,
+    SweepTiming,
+    function_name,
+    worker_count,
+)
 
 
 def _sample_function(spec: str | None) -> Callable | None:
@@ -65,11 +74,18 @@ def _study(args: argparse.Namespace) -> int:
         now = sweep.progress()
         print(f"{study.name}: {now.stages_done} of {now.stages} stages done, "
               f"{now.samples_stored} of {now.samples} samples stored in {out}")
+        timing = sweep.timing()
+        if timing.preparations or timing.states:
+            print(timing_line(timing))
         return 0
     n, done = len(sweep.samples), len(sweep.finished())
     print(f"{study.name}: {n} samples of N = {study.packing.particles} "
           f"({done} already stored in {out}); sample function "
           f"{function_name(sweep.sample_function)}", file=sys.stderr)
+    timing = sweep.timing()
+    if timing.preparations or timing.states:
+        workers = None if args.scheduler else worker_count(args.workers, len(sweep.pending()))
+        print(timing_line(timing, workers), file=sys.stderr)
     try:
         result = sweep.run(workers=args.workers, scheduler=args.scheduler,
                            progress=not args.no_progress)
@@ -82,6 +98,40 @@ def _study(args: argparse.Namespace) -> int:
     print(f"computed {result.computed}, reused {result.reused}; {result.table.height} rows → "
           f"{result.table_path}, {result.csv_path}")
     return 0
+
+
+def timing_line(timing: SweepTiming, workers: int | None = None) -> str:
+    """One line on the timed stages and the stages left, e.g. ``time: 2 preparations timed,
+    12 min each on average; 2 probed states timed, 50 s each on average; the 7 stages left ≈
+    17 min of one worker (8.5 min on 2)``. ``workers`` (the run's local worker processes, at most
+    one per sample left: a sample's stages run one after another) divides the projection."""
+    parts = [f"{_count(len(times), kind)} timed, {duration(sum(times) / len(times))} each on "
+             "average" for kind, times in (("preparation", timing.preparations),
+                                          ("probed state", timing.states)) if times]
+    left = timing.preparations_left + timing.states_left
+    remaining = timing.remaining()
+    if not left:
+        tail = "nothing left"
+    elif remaining is None:
+        untimed = "preparation" if timing.preparations_left and not timing.preparations \
+            else "probed state"
+        tail = f"the {_count(left, 'stage')} left: no {untimed} timed yet"
+    else:
+        tail = f"the {_count(left, 'stage')} left ≈ {duration(remaining)} of one worker"
+        if workers and workers > 1:
+            tail += f" ({duration(remaining / workers)} on {workers})"
+    return "time: " + "; ".join(parts) + "; " + tail
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def duration(seconds: float) -> str:
+    """``seconds`` in s, min or h, to two significant figures below 100 of the unit."""
+    value, unit = next(((seconds / size, unit) for unit, size in (("h", 3600.0), ("min", 60.0))
+                        if seconds >= size), (seconds, "s"))
+    return f"{value:.2g} {unit}" if value < 100 else f"{value:.0f} {unit}"
 
 
 def _default_out(args: argparse.Namespace) -> Path:

@@ -16,6 +16,7 @@ from graindem.studies.sweep import (
     SweepInterrupted,
     SweepProgress,
     SweepResult,
+    SweepTiming,
 )
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "SweepInterrupted",
     "SweepProgress",
     "SweepResult",
+    "SweepTiming",
     "quick",
     "samples",
 ]

@@ -27,17 +27,26 @@ A sample function of one's own may keep its work the same way, with :func:`state
 
 The same files tell the sweep's progress bar how far each running sample has got
 (:func:`stages_kept`): a sample has one stage for its preparation and one for each probed state.
+
+Each stage computed is timed, and its wall seconds kept in ``seconds.json`` beside it
+(``{"preparation": 412.3, "state0": 95.1, ...}``; :func:`stage_seconds`), which the sweep keeps
+with the sample's result once it is stored. A stage read back from an earlier run keeps the time
+it took then; one interrupted counts nothing. From these the sweep projects the time the stages
+left will take (:meth:`graindem.studies.Sweep.timing`).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
+from typing import TypeVar
 
 import polars as pl
 
@@ -46,6 +55,8 @@ from graindem.io.checkpoint import read_checkpoint, save_checkpoint
 from graindem.protocols.base import restore
 
 _FOLDER: ContextVar[Path | None] = ContextVar("graindem_sample_work_folder", default=None)
+
+T = TypeVar("T")
 
 State = tuple[float, dict, dict]
 """(target, the state as a snapshot or Simulation, the columns it adds to the row)."""
@@ -72,12 +83,13 @@ def states(make: Callable[[], list[State]]) -> list[State]:
     kept = _kept_states(folder)
     if kept is not None:
         return kept
-    made = make()
+    made, seconds = _timed(make)
     with _best_effort(folder):
         for k, (target, state, extra) in enumerate(made):
             sim = restore(state) if isinstance(state, dict) else state
             save_checkpoint(sim, folder / f"state{k}.npz",
                             metadata={"target": target, "extra": extra})
+        _keep_seconds(folder, PREPARATION, seconds)
         write_text_atomic(folder / "states.json", json.dumps({"states": len(made)}) + "\n")
     return made
 
@@ -94,8 +106,9 @@ def row(k: int, probe: Callable[[], dict]) -> dict:
             return pl.read_parquet(path).row(0, named=True)
         except (OSError, pl.exceptions.PolarsError):
             pass  # damaged since it was written whole: probed again
-    made = probe()
+    made, seconds = _timed(probe)
     with _best_effort(folder):
+        _keep_seconds(folder, f"{STATE}{k}", seconds)
         write_atomic(path, pl.DataFrame([made]).write_parquet)
     return made
 
@@ -112,6 +125,45 @@ def _best_effort(folder: Path) -> Iterator[None]:
                       "it goes on without them", RuntimeWarning, stacklevel=3)
 
 
+PREPARATION = "preparation"
+"""The key of the preparation's seconds in ``seconds.json``."""
+STATE = "state"
+"""The prefix of the probed states' keys in ``seconds.json``: ``state0``, ``state1``, ..."""
+SECONDS = "seconds.json"
+"""The name of a work folder's stage times."""
+
+
+def _timed(make: Callable[[], T]) -> tuple[T, float]:
+    """``make()`` and the wall seconds it took."""
+    start = time.perf_counter()
+    made = make()
+    return made, time.perf_counter() - start
+
+
+def _keep_seconds(folder: Path, stage: str, seconds: float) -> None:
+    """Adds ``stage``'s wall seconds to the folder's ``seconds.json`` (rewritten whole, atomically:
+    one sample's stages run one after another)."""
+    kept = {**stage_seconds(folder / SECONDS), stage: seconds}
+    write_text_atomic(folder / SECONDS, json.dumps(kept) + "\n")
+
+
+def stage_seconds(path: Path) -> dict[str, float]:
+    """The wall seconds of each timed stage in the file at ``path`` (a work folder's
+    ``seconds.json``, or the copy the sweep keeps with a stored result): ``preparation`` and
+    ``state<k>``. A missing or damaged file, or an entry that is not a finite time ≥ 0, counts
+    nothing: the times only inform a projection, and must never make a sample or a status
+    query fail."""
+    try:
+        kept = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(kept, dict):
+        return {}
+    return {k: float(v) for k, v in kept.items()
+            if isinstance(k, str) and isinstance(v, int | float) and not isinstance(v, bool)
+            and math.isfinite(v) and v >= 0}
+
+
 def stages_kept(folder: Path) -> int:
     """How many stages of its sample ``folder`` keeps: 1 for the preparation once
     ``states.json`` is written, plus 1 for each probed state's row. A temporary file of a write
@@ -123,6 +175,12 @@ def stages_kept(folder: Path) -> int:
         return 0
     rows = sum(n.startswith("row") and n.endswith(".parquet") for n in names)
     return rows + ("states.json" in names)
+
+
+def preparation_kept(folder: Path) -> bool:
+    """Whether ``folder`` keeps its sample's finished preparation (``states.json`` is written
+    last)."""
+    return (folder / "states.json").is_file()
 
 
 def _kept_states(folder: Path) -> list[State] | None:

@@ -22,7 +22,10 @@ cluster's workers need no shared file system.
 
 While it runs, a progress bar counts stages: each sample's preparation and each of its probed
 states, read from the kept work of the samples in progress (:meth:`Sweep.progress`, which
-another process may call as well, on a batch job's output folder say).
+another process may call as well, on a batch job's output folder say). The stages' wall times,
+kept beside that work and then as ``samples/<function>/<key>.seconds.json`` beside each result,
+give the time the stages left will take at the mean of those timed (:meth:`Sweep.timing`): what
+a batch job's time limit needs.
 
 Samples that differ only in their labels — a rubber's stiffness at rubber fraction 0 — have the
 same key and are computed once; each still gets its rows in the table. One sweep at a time may
@@ -124,6 +127,32 @@ class SweepProgress:
     samples: int
 
 
+@dataclass(frozen=True)
+class SweepTiming:
+    """What :meth:`Sweep.timing` reads: the wall seconds of every timed stage, in this run or
+    earlier ones, and the stages still to run (counted as :meth:`Sweep.progress` counts them)."""
+
+    preparations: tuple[float, ...]
+    states: tuple[float, ...]
+    preparations_left: int
+    states_left: int
+
+    def remaining(self) -> float | None:
+        """One worker's wall seconds for the stages left, each kind (preparation, probed state)
+        at the mean of its timed stages: 0 when nothing is left, None when a kind still to run
+        has no timed stage yet. A projection, not a bound: a probed state next to jamming takes
+        many times the mean of states far from it (``docs/results.md``), and the times are
+        those of the workers and threads that made them."""
+        total = 0.0
+        for left, timed in ((self.preparations_left, self.preparations),
+                            (self.states_left, self.states)):
+            if left and not timed:
+                return None
+            if left:
+                total += left * sum(timed) / len(timed)
+        return total
+
+
 def function_name(fn: Callable) -> str:
     """``module.qualname`` of a sample function: the folder its results go to."""
     return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__name__)}"
@@ -161,6 +190,11 @@ class Sweep:
     def result_path(self, sample: Sample) -> Path:
         return self.results_dir / f"{sample.key}.parquet"
 
+    def seconds_path(self, sample: Sample) -> Path:
+        """Where a stored sample's stage times are kept
+        (:func:`graindem.studies.progress.stage_seconds`)."""
+        return self.results_dir / f"{sample.key}.{progress.SECONDS}"
+
     def work_path(self, sample: Sample) -> Path:
         """Where a sample keeps its finished steps until it is stored (an absolute path, the
         same for a worker whose working folder is another)."""
@@ -193,6 +227,32 @@ class Sweep:
                                   count.samples_stored + stored, count.samples + 1)
         return count
 
+    def timing(self) -> SweepTiming:
+        """The wall seconds of the timed stages and the count of those left, read from the
+        output folder as :meth:`progress` reads it (another process may ask while a sweep
+        runs). A stored sample's times are those kept with its result, a sample in progress's
+        those of its work folder; a sample function that keeps no work (or a Dask worker that
+        does not share the output folder) times nothing."""
+        preparations: list[float] = []
+        states: list[float] = []
+        preparations_left = states_left = 0
+        for s in self.unique():
+            work = self.work_path(s)
+            stored = self.result_path(s).exists()
+            kept = self.seconds_path(s) if stored and self.seconds_path(s).exists() \
+                else work / progress.SECONDS
+            for stage, seconds in progress.stage_seconds(kept).items():
+                if stage == progress.PREPARATION:
+                    preparations.append(seconds)
+                elif stage.startswith(progress.STATE):
+                    states.append(seconds)
+            if not stored:
+                prepared = progress.preparation_kept(work)
+                rows = progress.stages_kept(work) - prepared
+                preparations_left += not prepared
+                states_left += len(s.states) - min(rows, len(s.states))
+        return SweepTiming(tuple(preparations), tuple(states), preparations_left, states_left)
+
     def unique(self) -> list[Sample]:
         """The samples, one per key (the first of each)."""
         first: dict[str, Sample] = {}
@@ -218,6 +278,8 @@ class Sweep:
 
     def _store(self, sample: Sample, frame: pl.DataFrame) -> None:
         write_atomic(self.result_path(sample), frame.write_parquet)
+        with contextlib.suppress(OSError):  # none kept: the times only inform a projection
+            os.replace(self.work_path(sample) / progress.SECONDS, self.seconds_path(sample))
         shutil.rmtree(self.work_path(sample), ignore_errors=True)
 
     def _tabulate(self, computed: int, reused: int, failed: dict[str, str]) -> SweepResult:
@@ -303,7 +365,7 @@ class Sweep:
             return
         check_fits(max(s.packing.particles for s in todo),
                    any(m.friction > 0 for s in todo for m in s.materials),
-                   field="packing.particles", at_once=_worker_count(workers, len(todo)))
+                   field="packing.particles", at_once=worker_count(workers, len(todo)))
 
     @contextlib.contextmanager
     def _lock(self) -> Iterator[None]:
@@ -326,7 +388,7 @@ class Sweep:
         except Exception as e:
             raise ValueError(f"sample_function: cannot be sent to worker processes ({e}); "
                              "use a module-level function") from None
-        n = _worker_count(workers, len(todo))
+        n = worker_count(workers, len(todo))
         threads = max(1, (os.cpu_count() or 1) // n)
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker,
@@ -363,7 +425,7 @@ class Sweep:
                 client.cancel(futures)
 
 
-def _worker_count(workers: int | None, tasks: int) -> int:
+def worker_count(workers: int | None, tasks: int) -> int:
     """How many samples of ``tasks`` run at once: ``workers`` local processes (one per core by
     default), never more than the samples; one with ``workers`` = 0 (all in this process)."""
     if workers == 0:
