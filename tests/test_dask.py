@@ -82,8 +82,9 @@ def test_a_sample_on_a_worker_that_shares_the_folder_keeps_its_finished_steps(
     with pytest.raises(SweepError, match="lost halfway"):
         sweep.run(scheduler=scheduler, progress=False)
     work = sweep.work_path(sweep.samples[0])
-    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet"]
+    assert sorted(p.name for p in work.iterdir()) == ["row0.parquet", "seconds.json"]
     assert sweep.progress().stages_done == 1
+    assert len(sweep.timing().states) == 1
     result = sweep.run(scheduler=scheduler, progress=False)
     assert len(calls(log)) == 3  # row 0 once; row 1 failed, then done
     assert result.table["state"].to_list() == [0.0, 1.0]
