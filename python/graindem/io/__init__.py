@@ -4,7 +4,8 @@
 - :mod:`graindem.io.checkpoint`: save a :class:`~graindem.Simulation` and load it back so that
   the run continues bit for bit (format: ``docs/checkpoint-format.md``);
 - :mod:`graindem.io.lammps_dump`: particle snapshots for OVITO and ParaView;
-- :mod:`graindem.io.lammps_deck`: the same scene as a LAMMPS data file and input deck.
+- :mod:`graindem.io.lammps_deck`: the same scene as a LAMMPS data file and input deck;
+- :mod:`graindem.io.lammps_data`: a packing LAMMPS wrote (``write_data``) as a graindem scene.
 """
 
 from graindem.io.atomic import (
@@ -22,16 +23,19 @@ from graindem.io.checkpoint import (
     read_checkpoint,
     save_checkpoint,
 )
+from graindem.io.lammps_data import LammpsData, read_data
 from graindem.io.lammps_dump import DumpFrame, format_frame, read_dump, write_dump
 
 __all__ = [
     "Checkpoint",
     "CheckpointError",
     "DumpFrame",
+    "LammpsData",
     "atomic_write",
     "format_frame",
     "load_checkpoint",
     "read_checkpoint",
+    "read_data",
     "read_dump",
     "remove_stale_temporaries",
     "save_checkpoint",

@@ -1,0 +1,165 @@
+"""Reading LAMMPS data files: graindem's own export comes back exactly, a file LAMMPS wrote after
+running a packing gives LAMMPS's pressure and contacts, and bad files are refused by name.
+
+Tolerances. A written double is read back as the same double (17 significant digits), so
+positions, radii, velocities and the box are compared for equality; a mass is ρ·V with
+ρ = m/V as written, two roundings, hence within 2⁻⁵² relative. The forces do not depend on
+the masses (graindem's dashpots are per material pair), so the scene read back has the stress,
+to the bit, of a scene built from the original's arrays. (Not of the original itself: a
+Simulation maps the positions it is given into its box through fractional coordinates, which
+moves a position of a triclinic box by up to an ulp, ~1e-18 m here.) Against LAMMPS the tolerance is that of
+``tests/test_lammps_agreement.py`` (1e-10 relative, from the overlaps' cancellation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _packings import packing
+
+import graindem as g
+from graindem.io import lammps_deck
+from graindem.io.lammps_data import LammpsData, read_data
+
+MATERIALS = [g.LINEAR_GLASS, g.LINEAR_GLASS.replace(stiffness=2 * g.LINEAR_GLASS.stiffness)]
+
+
+def _scene(seed: int = 0) -> g.Simulation:
+    """Two materials in a triclinic periodic box, moving and spinning, some spheres touching."""
+    rng = np.random.default_rng(seed)
+    n = 60
+    box = np.array([[0.02, 0.003, -0.002], [0.0, 0.021, 0.004], [0.0, 0.0, 0.019]])
+    return g.Simulation(radius=rng.uniform(1e-3, 2e-3, n),
+                        position=rng.uniform(0, 1, (n, 3)) @ box.T, materials=MATERIALS,
+                        material=rng.integers(0, 2, n), law="linear", tangential="linear",
+                        dt=1e-8, box=box, velocity=rng.normal(0, 0.01, (n, 3)),
+                        angular_velocity=rng.normal(0, 5.0, (n, 3)), units=g.SI,
+                        max_overlap_fraction=10.0)
+
+
+@pytest.fixture
+def written(tmp_path) -> tuple[g.Simulation, str]:
+    sim = _scene()
+    return sim, lammps_deck.data_file(sim)
+
+
+def _read(tmp_path, text: str, **kw) -> LammpsData:
+    path = tmp_path / "scene.data"
+    path.write_text(text)
+    return read_data(path, **kw)
+
+
+def test_an_exported_scene_comes_back_exactly(tmp_path, written):
+    sim, text = written
+    data = _read(tmp_path, text)
+    assert np.array_equal(data.box, sim.box)
+    for name in ("radius", "position", "velocity", "angular_velocity"):
+        assert np.array_equal(getattr(data, name), getattr(sim, name)), name
+    assert np.array_equal(data.type, sim.material)
+    assert data.types == 2
+    assert np.all(np.abs(data.mass / sim.mass - 1) <= 2.0**-52)
+    options = {"law": "linear", "tangential": "linear", "dt": 1e-8, "units": g.SI,
+               "max_overlap_fraction": 10.0}
+    back = data.simulation(MATERIALS, **options)
+    same = g.Simulation(radius=sim.radius, position=sim.position, velocity=sim.velocity,
+                        angular_velocity=sim.angular_velocity, material=sim.material,
+                        box=sim.box, materials=MATERIALS, **options)
+    assert len(back.contacts()["overlap"]) == len(sim.contacts()["overlap"]) > 0
+    assert np.array_equal(back.stress(), same.stress())
+
+
+def test_row_order_image_flags_comments_and_coefficients_change_nothing(tmp_path, written):
+    """LAMMPS's write_data keeps its own order of ids and adds image flags; a hand-edited file
+    may carry comments and coefficient sections."""
+    sim, text = written
+    lines = text.splitlines()
+    start = lines.index("Atoms # sphere") + 2
+    atoms = lines[start:start + sim.n]
+    lines[start:start + sim.n] = [f"{a} 0 -1 2  # image flags" for a in atoms[::-1]]
+    edited = "\n".join(lines[:2] + ["# a comment", ""] + lines[2:]) \
+        + "\nPair Coeffs # gran/hooke\n\n1\n2\n"
+    a, b = _read(tmp_path, text), _read(tmp_path, edited)
+    for name in ("box", "radius", "density", "type", "position", "velocity",
+                 "angular_velocity"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_cgs_files_are_converted_to_si(tmp_path):
+    text = ("title\n\n2 atoms\n1 atom types\n0 1 xlo xhi\n0 2 ylo yhi\n-1 1 zlo zhi\n\n"
+            "Atoms # sphere\n\n1 1 0.2 2.5 0.5 0.5 0\n2 1 0.3 2.5 0.5 1.0 0.2\n\n"
+            "Velocities\n\n1 1 0 0 3 0 0\n2 0 0 0 0 0 0\n")
+    data = _read(tmp_path, text, units="cgs")
+    assert data.box == pytest.approx(np.diag([0.01, 0.02, 0.02]), rel=1e-15)
+    assert data.radius == pytest.approx([1e-3, 1.5e-3], rel=1e-15)
+    assert data.density == pytest.approx([2500, 2500], rel=1e-15)
+    assert data.position[1] == pytest.approx([0.005, 0.01, 0.012], rel=1e-15)  # from zlo = -1
+    assert data.velocity[0] == pytest.approx([0.01, 0, 0], rel=1e-15)
+    assert data.angular_velocity[0] == pytest.approx([3, 0, 0], rel=1e-15)  # rad/s either way
+
+
+HEAD = "title\n\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\n"
+ATOM = "\nAtoms # sphere\n\n1 1 0.1 1000 0.5 0.5 0.5\n"
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (HEAD, "has no Atoms section"),
+    (HEAD + ATOM.replace("sphere", "atomic"), "atom style 'atomic'"),
+    (HEAD + ATOM.replace("0.5 0.5 0.5", "0.5 0.5"), "row 1 has 6 values"),
+    (HEAD + ATOM.replace("1 1 0.1", "1 2 0.1"), "atom 1 has type 2, not one of 1..1"),
+    (HEAD + ATOM.replace("0.1 1000", "-0.1 1000"), "atom 1 has diameter -0.1"),
+    (HEAD + ATOM.replace("0.1 1000", "0.1 0"), "atom 1 has density 0"),
+    (HEAD + ATOM.replace("0.1 1000", "0.1 nan"), "Atoms row 1: 'nan' is not finite"),
+    (HEAD + ATOM.replace("0.5 0.5 0.5", "0.5 x 0.5"), "'x' is not a number"),
+    (HEAD.replace("1 atoms", "2 atoms") + ATOM, "1 rows for the header's 2 atoms"),
+    (HEAD.replace("1 atoms", "2 atoms") + ATOM + "1 1 0.1 1000 0 0 0\n", "appears twice"),
+    (HEAD.replace("0 1 ylo", "1 1 ylo") + ATOM, "the box must have hi > lo"),
+    (HEAD.replace("0 1 zlo zhi\n", "") + ATOM, "no 'zlo zhi' line"),
+    (HEAD + "3 bonds\n" + ATOM, "'3 bonds': topology is not read"),
+    (HEAD + "1 crystals\n" + ATOM, "header line '1 crystals' is not read"),
+    (HEAD + ATOM + "\nBonds\n\n1 1 1 1\n", "the section 'Bonds' is not read"),
+    (HEAD + ATOM + "\nVelocities\n\n2 0 0 0 0 0 0\n", "Velocities: its atom ids are not"),
+    (HEAD + ATOM + ATOM, "the section 'Atoms' appears twice"),
+])
+def test_bad_files_are_refused_naming_what_is_wrong(tmp_path, text, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        _read(tmp_path, text)
+
+
+def test_bad_arguments_name_the_argument(tmp_path, written):
+    with pytest.raises(ValueError, match="units: = 'lj'"):
+        _read(tmp_path, HEAD + ATOM, units="lj")
+    with pytest.raises(ValueError, match="cannot be read"):
+        read_data(tmp_path / "missing.data")
+    data = _read(tmp_path, written[1])
+    with pytest.raises(ValueError, match="materials: the data file has 2 atom types"):
+        data.simulation(MATERIALS[:1], law="linear", dt=1e-8)
+    with pytest.raises(ValueError, match="mass: comes from the data file"):
+        data.simulation(MATERIALS, law="linear", dt=1e-8, mass=data.mass)
+
+
+@pytest.mark.skipif(lammps_deck.lammps_executable() is None,
+                    reason="LAMMPS (lmp) is not installed")
+def test_a_packing_lammps_ran_and_wrote_is_lammps_state_in_graindem(tmp_path):
+    """A frictionless packing, set moving, runs 200 steps in LAMMPS (``gran/hooke``), which
+    writes its state with ``write_data``. Read back, it has LAMMPS's pressure and contact
+    count, and graindem's own 200 steps from the same start end at the same positions (to the
+    round-off the two codes' trajectories share, ``tests/test_lammps_agreement.py``)."""
+    base = packing(200, 5, fraction_max=0.72)
+    rng = np.random.default_rng(1)
+    undamped = g.LINEAR_GLASS.replace(damping=0.0, tangential_stiffness=0.0,
+                                      tangential_damping=0.0)
+    options = {"law": "linear", "dt": 2e-8, "units": g.SI}
+    sim = g.Simulation(radius=base.radius, position=base.position, box=base.box,
+                       velocity=rng.normal(0, 1e-3, (base.n, 3)), materials=[undamped],
+                       **options)
+    deck = lammps_deck.write_deck(sim, tmp_path, steps=200)
+    deck.input.write_text(deck.input.read_text() + "write_data final.data\n")
+    last = lammps_deck.run(deck, timeout=120).timed.rows[-1]
+    assert last.step == 200
+    read = read_data(tmp_path / "final.data").simulation([undamped], **options)
+    assert abs(read.pressure() - last.pressure) <= 1e-10 * last.pressure
+    assert len(read.contacts()["overlap"]) == last.contacts
+    sim.run(200)
+    wrapped = (read.position - sim.position) @ np.linalg.inv(sim.box).T
+    wrapped = (wrapped - np.round(wrapped)) @ sim.box.T  # LAMMPS wraps into its box
+    assert np.max(np.abs(wrapped)) <= 1e-10 * float(np.mean(sim.radius))
