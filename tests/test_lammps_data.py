@@ -7,11 +7,14 @@ positions, radii, velocities and the box are compared for equality; a mass is ρ
 the masses (graindem's dashpots are per material pair), so the scene read back has the stress,
 to the bit, of a scene built from the original's arrays. (Not of the original itself: a
 Simulation maps the positions it is given into its box through fractional coordinates, which
-moves a position of a triclinic box by up to an ulp, ~1e-18 m here.) Against LAMMPS the tolerance is that of
-``tests/test_lammps_agreement.py`` (1e-10 relative, from the overlaps' cancellation).
+moves a position of a triclinic box by up to an ulp, ~1e-18 m here.) Against LAMMPS the
+tolerance is that of ``tests/test_lammps_agreement.py`` (1e-10 relative, from the overlaps'
+cancellation).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,3 +166,24 @@ def test_a_packing_lammps_ran_and_wrote_is_lammps_state_in_graindem(tmp_path):
     wrapped = (read.position - sim.position) @ np.linalg.inv(sim.box).T
     wrapped = (wrapped - np.round(wrapped)) @ sim.box.T  # LAMMPS wraps into its box
     assert np.max(np.abs(wrapped)) <= 1e-10 * float(np.mean(sim.radius))
+
+
+@pytest.mark.skipif(lammps_deck.lammps_executable() is None,
+                    reason="LAMMPS (lmp) is not installed")
+def test_the_example_measures_a_packing_lammps_prepared(tmp_path, monkeypatch, capsys):
+    """``examples/lammps_packing.py``: LAMMPS compresses 125 spheres and stops them; read into
+    graindem the state has LAMMPS's pressure and contacts, and once relaxed its moduli lie
+    below their affine estimates, as they must at a stable minimum: the non-affine relaxation
+    (H q = g, H ≥ 0) can only lower the energy of a strain below that of q = 0
+    (``docs/linear_response.md``)."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "examples"))
+    from lammps_packing import main
+
+    row = main(["--cells", "5", "--out", str(tmp_path)])
+    assert abs(row["read_pressure"] / row["lammps_pressure"] - 1) <= 1e-10
+    assert row["read_contacts"] == row["lammps_contacts"] > 0
+    assert row["relaxed"]
+    assert 0 < row["shear_modulus"] <= row["shear_modulus_affine"]
+    assert 0 < row["bulk_modulus"] <= row["bulk_modulus_affine"]
+    assert (tmp_path / "moduli.csv").stat().st_size > 0
+    assert "relative difference" in capsys.readouterr().out
