@@ -11,7 +11,7 @@ import polars as pl
 import pytest
 
 from graindem.cli import duration, main, timing_line
-from graindem.studies import Sweep, SweepTiming
+from graindem.studies import Study, Sweep, SweepTiming
 
 STUDY = """
 name = "collisions"
@@ -71,8 +71,6 @@ def test_status_projects_the_stages_left_from_those_timed(tmp_path, capsys):
     with one sample's result then deleted, ``--status`` projects its three stages at the mean
     of the other sample's, and says that nothing is left once it is computed again."""
     from test_sweep import TINY
-
-    from graindem.studies import Study
 
     path = tmp_path / "tiny.toml"
     path.write_text(TINY)
@@ -270,3 +268,58 @@ def test_plot_draws_a_thesis_figure_from_a_sweep_table(tmp_path):
     assert main(["study", str(study), "--out", str(out), "--workers", "0", "--no-progress"]) == 0
     assert main(["plot", str(out / "table.parquet"), "--figure", "5.4"]) == 0
     assert (out / "fig_5_4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+LINEAR_RESPONSE = """
+name = "lr"
+[materials]
+glass = "linear_glass"
+[probe]
+method = "linear_response"
+[sweep]
+friction = [0.0]
+volume_fraction = [0.7]
+"""
+
+
+def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, capsys):
+    """``probe FILE.data --material linear_glass``: the data file's scene, of that preset with
+    the study defaults' contact settings, probed with the settings of ``--study``; the same
+    numbers as the scene read and probed in Python. Bad options name themselves."""
+    from _packings import packing
+
+    from graindem import LINEAR_GLASS, SI
+    from graindem.io.lammps_data import read_data
+    from graindem.io.lammps_deck import data_file
+    from graindem.studies.config import ContactLaw
+    from graindem.studies.elastic import probe_state
+
+    base = packing(80, 4, fraction_max=0.72)
+    path = tmp_path / "packing.data"
+    path.write_text(data_file(base))
+    study = tmp_path / "lr.toml"
+    study.write_text(LINEAR_RESPONSE)
+    table = tmp_path / "row.csv"
+    assert main(["probe", str(path), "--material", "linear_glass", "--study", str(study),
+                 "--out", str(table)]) == 0
+    row = pl.read_csv(table).row(0, named=True)
+    assert row["data_file"] == str(path) and row["relaxed"]
+    c = ContactLaw()
+    sim = read_data(path).simulation([LINEAR_GLASS], law="linear", tangential="none",
+                                     dt=c.time_step, background_damping=c.background_damping,
+                                     max_overlap_fraction=c.max_overlap_fraction, units=SI)
+    expected = probe_state(Study.from_toml(LINEAR_RESPONSE).probe, sim)
+    for col in ("pressure", "bulk_modulus", "shear_modulus", "coordination"):
+        assert row[col] == pytest.approx(expected[col], rel=1e-12), col
+    assert row["bulk_modulus"] > 0  # G of 80 frictionless spheres at fixed box may be < 0
+    capsys.readouterr()
+    for options, message in (
+            ([], f"--material: {path} is not a checkpoint (.npz)"),
+            (["--material", "steel"], "--material: 'steel' is not a preset"),
+            (["--material", "glass", "--material", "glass"],
+             "--material: 2 given for the 1 atom types")):
+        assert main(["probe", str(path), *options]) == 2
+        assert message in capsys.readouterr().err, options
+    with pytest.raises(SystemExit):  # argparse's own refusal, status 2
+        main(["probe", str(path), "--material", "glass", "--units", "lj"])
+    assert "--units: invalid choice: 'lj'" in capsys.readouterr().err

@@ -4,6 +4,8 @@
     graindem prepare FILE.toml [--quick] [--out DIR] [--friction MU] [--rubber-fraction X]
                                [--rubber-stiffness NAME] [--seed S]
     graindem probe CHECKPOINT.npz [--study FILE.toml [--quick]] [--amplitude A] [--out TABLE]
+    graindem probe FILE.data --material NAME [--material NAME ...] [--law L] [--friction MU]
+                             [--units si|cgs] [--dt S] [--study FILE.toml [--quick]] ...
     graindem plot TABLE (--figure 5.4 | --x COL --y COL [--hue COL] [--logx] [--logy] [--fit])
                         [--out PNG]
     graindem info
@@ -17,7 +19,9 @@ some stages are timed, how long the stages left take one worker at the mean of t
 runs the preparation (§5.3.1) of one sample of a study — the first value of each axis unless
 chosen — and writes its time series and a checkpoint of each probed state; ``probe`` measures B
 and G of such a checkpoint (§5.3.2) with the probe settings ``prepare`` recorded in it (those
-of the study, or of its quick version) or those of ``--study``. ``plot`` draws a thesis figure
+of the study, or of its quick version) or those of ``--study``; given ``--material``, it
+measures a packing LAMMPS wrote instead (:mod:`graindem.io.lammps_data`), each atom type of
+a material preset, with a study's default contact settings. ``plot`` draws a thesis figure
 (:mod:`graindem.plots`) or one column of a table against another. ``info`` prints the version,
 the threads, the material presets and the limits of this machine.
 
@@ -38,7 +42,7 @@ from pathlib import Path
 
 import polars as pl
 
-from graindem.studies.config import PRESETS, Probe, Study
+from graindem.studies.config import PRESETS, ContactLaw, Probe, Study
 from graindem.studies.samples import Sample, samples
 from graindem.studies.sweep import (
     Sweep,
@@ -48,6 +52,7 @@ from graindem.studies.sweep import (
     function_name,
     worker_count,
 )
+from graindem.units import SI
 
 
 def _sample_function(spec: str | None) -> Callable | None:
@@ -208,21 +213,19 @@ def _probe_settings(args: argparse.Namespace, metadata: dict | None) -> Probe:
 
 
 def _probe(args: argparse.Namespace) -> int:
-    from graindem.io.checkpoint import read_checkpoint
     from graindem.studies.elastic import probe_state
 
     if args.quick and not args.study:
         raise ValueError("--quick: takes the [quick] settings of a study; give --study too")
-    try:
-        checkpoint = read_checkpoint(args.checkpoint)
-    except OSError as e:  # a checkpoint of the wrong kind is a CheckpointError that names it
-        raise ValueError(f"CHECKPOINT: {args.checkpoint} cannot be read "
-                         f"({e.strerror or e})") from None
-    settings = _probe_settings(args, checkpoint.metadata)
+    if args.material:
+        sim, metadata, source = _data_scene(args), None, "data_file"
+    else:
+        checkpoint = _checkpoint(args)
+        sim, metadata, source = checkpoint.simulation(), checkpoint.metadata, "checkpoint"
+    settings = _probe_settings(args, metadata)
     if args.amplitude is not None:
         settings = dataclasses.replace(settings, amplitude=args.amplitude)
-    sim = checkpoint.simulation()
-    row = {"checkpoint": str(args.checkpoint), **probe_state(settings, sim)}
+    row = {source: str(args.checkpoint), **probe_state(settings, sim)}
     for name, value in row.items():
         print(f"{name}: {value}")
     if args.out:
@@ -231,6 +234,48 @@ def _probe(args: argparse.Namespace) -> int:
         table, out = pl.DataFrame([row]), Path(args.out)
         write_atomic(out, table.write_csv if out.suffix == ".csv" else table.write_parquet)
     return 0
+
+
+def _checkpoint(args: argparse.Namespace):
+    from graindem.io.checkpoint import read_checkpoint
+
+    if Path(args.checkpoint).suffix != ".npz":
+        raise ValueError(f"--material: {args.checkpoint} is not a checkpoint (.npz); a LAMMPS "
+                         "data file needs the material of its atom types")
+    try:
+        return read_checkpoint(args.checkpoint)
+    except OSError as e:  # a checkpoint of the wrong kind is a CheckpointError that names it
+        raise ValueError(f"CHECKPOINT: {args.checkpoint} cannot be read "
+                         f"({e.strerror or e})") from None
+
+
+def _data_scene(args: argparse.Namespace):
+    """The scene of a LAMMPS data file (:func:`graindem.io.lammps_data.read_data`), atom type
+    k + 1 of the k-th ``--material`` (one name: every type), ``--friction`` in place of the
+    presets' own, the contact settings of a study by default (:class:`ContactLaw`) with
+    ``--law``: tangential springs 'linear' for the linear law and 'mindlin' for Hertz when
+    there is friction."""
+    from graindem.io.lammps_data import read_data
+
+    data = read_data(args.checkpoint, units=args.units)
+    names = args.material * data.types if len(args.material) == 1 else args.material
+    for name in names:
+        if name not in PRESETS:
+            raise ValueError(f"--material: {name!r} is not a preset ({', '.join(PRESETS)})")
+    if len(names) != data.types:
+        raise ValueError(f"--material: {len(names)} given for the {data.types} atom types of "
+                         f"{args.checkpoint}; give one for all, or one per type")
+    materials = [PRESETS[name] for name in names]
+    if args.friction is not None:
+        materials = [m.replace(friction=args.friction) for m in materials]
+    contact = ContactLaw(law=args.law)
+    frictional = any(m.friction > 0 for m in materials)
+    tangential = ("linear" if args.law == "linear" else "mindlin") if frictional else "none"
+    return data.simulation(materials, law=args.law, tangential=tangential,
+                           dt=contact.time_step if args.dt is None else args.dt,
+                           attraction=contact.attraction,
+                           background_damping=contact.background_damping,
+                           max_overlap_fraction=contact.max_overlap_fraction, units=SI)
 
 
 FIGURES = ("5.3", "5.4", "5.5", "5.6", "5.7", "6.1", "6.2", "6.3")
@@ -372,7 +417,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("probe", help="bulk and shear moduli of a checkpointed state",
                        description="Probe a checkpoint written by `graindem prepare` (§5.3.2).")
-    p.add_argument("checkpoint", metavar="CHECKPOINT.npz")
+    p.add_argument("checkpoint", metavar="STATE",
+                   help="a checkpoint of `graindem prepare` (.npz), or with --material a LAMMPS "
+                        "data file (write_data, atom_style sphere)")
+    p.add_argument("--material", action="append", metavar="NAME",
+                   help="the preset of each atom type of a LAMMPS data file, in type order "
+                        f"(once for all types): {', '.join(PRESETS)}")
+    p.add_argument("--law", choices=("linear", "hertz"), default="linear",
+                   help="contact law of a LAMMPS data file's scene (default linear)")
+    p.add_argument("--friction", type=float, metavar="MU",
+                   help="μ of every material of a data file's scene (default the presets')")
+    p.add_argument("--units", choices=("si", "cgs"), default="si",
+                   help="the LAMMPS units of the data file (default si)")
+    p.add_argument("--dt", type=float, metavar="S",
+                   help="time step of a data file's scene [s] (default a study's, 1e-8)")
     p.add_argument("--study", metavar="FILE.toml",
                    help="take the [probe] settings from here (default: those `prepare` "
                         "recorded in the checkpoint, else the defaults)")
