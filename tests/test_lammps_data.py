@@ -14,11 +14,14 @@ cancellation).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 from _packings import packing
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import graindem as g
 from graindem.io import lammps_deck
@@ -187,3 +190,45 @@ def test_the_example_measures_a_packing_lammps_prepared(tmp_path, monkeypatch, c
     assert 0 < row["bulk_modulus"] <= row["bulk_modulus_affine"]
     assert (tmp_path / "moduli.csv").stat().st_size > 0
     assert "relative difference" in capsys.readouterr().out
+
+
+EXAMPLE = lammps_deck.data_file(_scene(1))
+"""A valid file, from which the property test below makes damaged ones."""
+
+_TOKENS = ["", "0", "-1", "1e400", "nan", "inf", "x", "2.5", "# c", "Atoms", "Velocities",
+           "Bonds", "3 bonds", "xy xz yz", "1 1 1 xy xz yz", "0 0 xlo xhi", "1 atom types",
+           "atoms", "1 1 0.002 2500 0 0 0", "\t", "é"]
+
+
+@settings(max_examples=int(os.environ.get("GRAINDEM_FUZZ_EXAMPLES", "200")), deadline=None,
+          database=None, derandomize=os.environ.get("GRAINDEM_FUZZ_RANDOM") is None)
+@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.sampled_from(["drop", "swap", "put"]),
+                                st.sampled_from(_TOKENS)), min_size=1, max_size=6))
+def test_a_damaged_file_is_read_or_refused_by_name_never_otherwise(tmp_path_factory, edits):
+    """Lines dropped, duplicated or replaced, words replaced: ``read_data`` returns a scene of
+    positive radii and densities, types in range and finite values, or raises ``ValueError``
+    naming the file; nothing else escapes."""
+    lines = EXAMPLE.splitlines()
+    for position, edit, token in edits:
+        k = position % len(lines)
+        if edit == "drop":
+            del lines[k]
+        elif edit == "swap":
+            lines.insert(k, lines[(k * 7 + 3) % len(lines)])
+        else:
+            words = lines[k].split() or [""]
+            words[position % len(words)] = token
+            lines[k] = " ".join(words)
+        if not lines:
+            lines = [""]
+    path = tmp_path_factory.mktemp("fuzz") / "damaged.data"
+    path.write_text("\n".join(lines) + "\n")
+    try:
+        data = read_data(path)
+    except ValueError as e:
+        assert str(path) in str(e)
+        return
+    assert np.all(data.radius > 0) and np.all(data.density > 0)
+    assert np.all((data.type >= 0) & (data.type < data.types))
+    for name in ("box", "position", "velocity", "angular_velocity"):
+        assert np.all(np.isfinite(getattr(data, name))), name
