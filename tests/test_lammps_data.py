@@ -15,6 +15,8 @@ cancellation).
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -109,7 +111,7 @@ ATOM = "\nAtoms # sphere\n\n1 1 0.1 1000 0.5 0.5 0.5\n"
 
 @pytest.mark.parametrize(("text", "message"), [
     (HEAD, "has no Atoms section"),
-    (HEAD + ATOM.replace("sphere", "atomic"), "atom style 'atomic'"),
+    (HEAD + ATOM.replace("sphere", "atomic"), "atom style 'atomic'; graindem reads 'sphere'"),
     (HEAD + ATOM.replace("0.5 0.5 0.5", "0.5 0.5"), "row 1 has 6 values"),
     (HEAD + ATOM.replace("1 1 0.1", "1 2 0.1"), "atom 1 has type 2, not one of 1..1"),
     (HEAD + ATOM.replace("0.1 1000", "-0.1 1000"), "atom 1 has diameter -0.1"),
@@ -232,3 +234,26 @@ def test_a_damaged_file_is_read_or_refused_by_name_never_otherwise(tmp_path_fact
     assert np.all((data.type >= 0) & (data.type < data.types))
     for name in ("box", "position", "velocity", "angular_velocity"):
         assert np.all(np.isfinite(getattr(data, name))), name
+
+
+@pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS is not installed")
+def test_a_liggghts_data_file_is_read(tmp_path):
+    """LIGGGHTS 3.8 writes ``Atoms`` without a style comment (``atom_style granular``, the
+    columns of LAMMPS's ``sphere``) and every number to 17 digits."""
+    (tmp_path / "in.make").write_text(
+        "atom_style granular\natom_modify map array\nboundary p p p\nnewton off\n"
+        "communicate single vel yes\nunits si\n"
+        "region box block 0 0.01 0 0.012 0 0.011 units box\ncreate_box 2 box\n"
+        "create_atoms 1 single 0.005 0.005 0.005 units box\n"
+        "create_atoms 2 single 0.002 0.003 0.004 units box\n"
+        "set atom 1 diameter 0.002 density 2500\nset atom 2 diameter 0.0014 density 1200\n"
+        "velocity all set 0.1 0 -0.2 units box\nwrite_data made.data\n")
+    subprocess.run(["liggghts", "-in", "in.make", "-log", "none"], cwd=tmp_path, check=True,
+                   capture_output=True, timeout=60)
+    data = read_data(tmp_path / "made.data")
+    assert np.array_equal(data.box, np.diag([0.01, 0.012, 0.011]))
+    assert np.array_equal(data.radius, [0.001, 0.0007])
+    assert np.array_equal(data.density, [2500.0, 1200.0])
+    assert np.array_equal(data.type, [0, 1]) and data.types == 2
+    assert np.array_equal(data.position, [[0.005, 0.005, 0.005], [0.002, 0.003, 0.004]])
+    assert np.array_equal(data.velocity, [[0.1, 0.0, -0.2]] * 2)

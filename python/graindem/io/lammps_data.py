@@ -1,4 +1,4 @@
-"""LAMMPS data files of sphere packings, read into a graindem scene.
+"""LAMMPS (and LIGGGHTS) data files of sphere packings, read into a graindem scene.
 
 A packing prepared in LAMMPS (``atom_style sphere``, saved by ``write_data``) is measured in
 graindem by reading its data file and giving each atom type a :class:`graindem.Material`:
@@ -13,9 +13,9 @@ What is read (LAMMPS manual, ``read_data``):
   triclinic box, ``xy xz yz``. The box matrix h has the columns a = (lx, 0, 0), b = (xy, ly, 0)
   and c = (xz, yz, lz), as :func:`graindem.io.lammps_deck.data_file` writes it; positions are
   taken relative to the origin (xlo, ylo, zlo), since graindem's box spans h·[0, 1)³;
-- ``Atoms # sphere``: ``id type diameter density x y z`` and optionally the image flags
-  ``ix iy iz``, which are ignored (every boundary is taken periodic, and a packing's positions
-  need not be unwrapped);
+- ``Atoms # sphere`` (LIGGGHTS: ``granular``, or no comment): ``id type diameter density x y
+  z`` and optionally the image flags ``ix iy iz``, which are ignored (every boundary is taken
+  periodic, and a packing's positions need not be unwrapped);
 - ``Velocities`` (optional, else zero): ``id vx vy vz ωx ωy ωz``.
 
 Rows may come in any order of ids (``write_data`` keeps LAMMPS's own); they are sorted by id.
@@ -48,6 +48,10 @@ from graindem.portable import sphere_volumes
 UNITS = {"si": (1.0, 1.0), "cgs": (1e-2, 1e-3)}
 """LAMMPS ``units`` styles read: the SI size of their (length, mass) units [m, kg]; both
 have the second as time unit."""
+
+STYLES = ("", "sphere", "granular")
+"""The ``Atoms`` section's style comments read: LAMMPS's ``sphere``, LIGGGHTS's ``granular``
+(the same columns), or none (LIGGGHTS 3.8's ``write_data`` writes none)."""
 
 _HEADER = {
     "atoms": re.compile(r"^(\S+)\s+atoms$"),
@@ -128,8 +132,9 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
     if "Atoms" not in sections:
         raise ValueError(f"{path}: has no Atoms section")
     style, atoms = sections["Atoms"]
-    if style not in ("", "sphere"):
-        raise ValueError(f"{path}: Atoms: atom style {style!r}; graindem reads 'sphere'")
+    if style not in STYLES:
+        raise ValueError(f"{path}: Atoms: atom style {style!r}; graindem reads 'sphere' "
+                         "(LAMMPS) and 'granular' (LIGGGHTS)")
     rows = _rows(path, "Atoms", atoms, n, (7, 10))
     ids = rows[:, 0]
     order = np.argsort(ids, kind="stable")
