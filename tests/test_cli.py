@@ -315,6 +315,7 @@ def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, caps
     capsys.readouterr()
     for options, message in (
             ([], f"--material: {path} is not a checkpoint (.npz)"),
+            (["--friction", "0.5"], "--friction: sets up the scene of a LAMMPS data file"),
             (["--material", "steel"], "--material: 'steel' is not a preset"),
             (["--material", "glass", "--material", "glass"],
              "--material: 2 given for the 1 atom types")):

@@ -220,6 +220,10 @@ def _probe(args: argparse.Namespace) -> int:
     if args.material:
         sim, metadata, source = _data_scene(args), None, "data_file"
     else:
+        for option in ("law", "friction", "units", "dt"):
+            if getattr(args, option) is not None:
+                raise ValueError(f"--{option}: sets up the scene of a LAMMPS data file; give "
+                                 "--material with it (a checkpoint holds its own scene)")
         checkpoint = _checkpoint(args)
         sim, metadata, source = checkpoint.simulation(), checkpoint.metadata, "checkpoint"
     settings = _probe_settings(args, metadata)
@@ -257,7 +261,8 @@ def _data_scene(args: argparse.Namespace):
     there is friction."""
     from graindem.io.lammps_data import read_data
 
-    data = read_data(args.checkpoint, units=args.units)
+    law = args.law or "linear"
+    data = read_data(args.checkpoint, units=args.units or "si")
     names = args.material * data.types if len(args.material) == 1 else args.material
     for name in names:
         if name not in PRESETS:
@@ -268,10 +273,10 @@ def _data_scene(args: argparse.Namespace):
     materials = [PRESETS[name] for name in names]
     if args.friction is not None:
         materials = [m.replace(friction=args.friction) for m in materials]
-    contact = ContactLaw(law=args.law)
+    contact = ContactLaw(law=law)
     frictional = any(m.friction > 0 for m in materials)
-    tangential = ("linear" if args.law == "linear" else "mindlin") if frictional else "none"
-    return data.simulation(materials, law=args.law, tangential=tangential,
+    tangential = ("linear" if law == "linear" else "mindlin") if frictional else "none"
+    return data.simulation(materials, law=law, tangential=tangential,
                            dt=contact.time_step if args.dt is None else args.dt,
                            attraction=contact.attraction,
                            background_damping=contact.background_damping,
@@ -415,19 +420,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, metavar="S")
     p.set_defaults(func=_prepare)
 
-    p = sub.add_parser("probe", help="bulk and shear moduli of a checkpointed state",
-                       description="Probe a checkpoint written by `graindem prepare` (§5.3.2).")
+    p = sub.add_parser("probe", help="bulk and shear moduli of a checkpointed state or of a "
+                                     "LAMMPS data file's packing",
+                       description="Probe a checkpoint written by `graindem prepare` (§5.3.2), "
+                                   "or with --material the packing of a LAMMPS data file.")
     p.add_argument("checkpoint", metavar="STATE",
                    help="a checkpoint of `graindem prepare` (.npz), or with --material a LAMMPS "
                         "data file (write_data, atom_style sphere)")
     p.add_argument("--material", action="append", metavar="NAME",
                    help="the preset of each atom type of a LAMMPS data file, in type order "
                         f"(once for all types): {', '.join(PRESETS)}")
-    p.add_argument("--law", choices=("linear", "hertz"), default="linear",
+    p.add_argument("--law", choices=("linear", "hertz"),
                    help="contact law of a LAMMPS data file's scene (default linear)")
     p.add_argument("--friction", type=float, metavar="MU",
                    help="μ of every material of a data file's scene (default the presets')")
-    p.add_argument("--units", choices=("si", "cgs"), default="si",
+    p.add_argument("--units", choices=("si", "cgs"),
                    help="the LAMMPS units of the data file (default si)")
     p.add_argument("--dt", type=float, metavar="S",
                    help="time step of a data file's scene [s] (default a study's, 1e-8)")

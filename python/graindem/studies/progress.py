@@ -43,7 +43,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from contextvars import ContextVar
 from pathlib import Path
 from typing import TypeVar
@@ -89,8 +89,8 @@ def states(make: Callable[[], list[State]]) -> list[State]:
             sim = restore(state) if isinstance(state, dict) else state
             save_checkpoint(sim, folder / f"state{k}.npz",
                             metadata={"target": target, "extra": extra})
-        _keep_seconds(folder, PREPARATION, seconds)
         write_text_atomic(folder / "states.json", json.dumps({"states": len(made)}) + "\n")
+    _keep_seconds(folder, PREPARATION, seconds)
     return made
 
 
@@ -108,8 +108,8 @@ def row(k: int, probe: Callable[[], dict]) -> dict:
             pass  # damaged since it was written whole: probed again
     made, seconds = _timed(probe)
     with _best_effort(folder):
-        _keep_seconds(folder, f"{STATE}{k}", seconds)
         write_atomic(path, pl.DataFrame([made]).write_parquet)
+    _keep_seconds(folder, f"{STATE}{k}", seconds)
     return made
 
 
@@ -142,9 +142,11 @@ def _timed(make: Callable[[], T]) -> tuple[T, float]:
 
 def _keep_seconds(folder: Path, stage: str, seconds: float) -> None:
     """Adds ``stage``'s wall seconds to the folder's ``seconds.json`` (rewritten whole, atomically:
-    one sample's stages run one after another)."""
+    one sample's stages run one after another), after the stage's own files: a time that cannot
+    be written costs only the projection (a folder that cannot take the stage has warned)."""
     kept = {**stage_seconds(folder / SECONDS), stage: seconds}
-    write_text_atomic(folder / SECONDS, json.dumps(kept) + "\n")
+    with suppress(OSError):
+        write_text_atomic(folder / SECONDS, json.dumps(kept) + "\n")
 
 
 def stage_seconds(path: Path) -> dict[str, float]:
