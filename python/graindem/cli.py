@@ -426,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "or with --material the packing of a LAMMPS data file.")
     p.add_argument("checkpoint", metavar="STATE",
                    help="a checkpoint of `graindem prepare` (.npz), or with --material a LAMMPS "
-                        "data file (write_data, atom_style sphere)")
+                        "or LIGGGHTS data file (write_data, atom_style sphere or granular)")
     p.add_argument("--material", action="append", metavar="NAME",
                    help="the preset of each atom type of a LAMMPS data file, in type order "
                         f"(once for all types): {', '.join(PRESETS)}")

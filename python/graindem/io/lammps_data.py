@@ -117,8 +117,9 @@ class LammpsData:
 
 
 def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
-    """Reads a LAMMPS data file of ``atom_style sphere`` written in ``units`` (``'si'`` or
-    ``'cgs'``); see the module doc for what is read and what is refused."""
+    """Reads a LAMMPS data file of ``atom_style sphere`` (or LIGGGHTS ``granular``) written in
+    ``units`` (``'si'`` or ``'cgs'``); see the module doc for what is read and what is
+    refused."""
     if units not in UNITS:
         raise ValueError(f"units: = {units!r}; graindem reads data files in "
                          f"{' or '.join(map(repr, UNITS))} units")
