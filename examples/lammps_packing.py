@@ -17,7 +17,8 @@ with ``write_data``.
 
 What it prints: the state as read, with LAMMPS's own pressure and contact count beside
 graindem's (they agree to round-off: the same law on the same doubles), then the relaxed
-state's pressure, coordination and B, G (with their affine estimates), written to
+state's pressure, coordination and B, G (isotropic) and G_xy (pure shear, what the dynamic
+probe of ``graindem probe`` measures), B and G with their affine estimates, written to
 ``OUT/moduli.csv``.
 """
 
@@ -106,11 +107,12 @@ def measure(path: Path, units: str, lammps: lammps_deck.ThermoRow | None) -> dic
     print(f"  relaxed by FIRE ({relaxed.steps} iterations, converged {relaxed.converged}): "
           f"P = {sim.pressure():.4e} Pa, z = {z:.3f}, ν = {sim.volume_fraction():.4f}")
     print(f"  B = {c.bulk:.4e} Pa (affine {c.bulk_affine:.4e}), G = {c.shear:.4e} Pa "
-          f"(affine {c.shear_affine:.4e})")
+          f"(affine {c.shear_affine:.4e}), pure shear G_xy = {c.shear_xy:.4e} Pa")
     return row | {"relaxed": relaxed.converged, "fire_iterations": relaxed.steps,
                   "pressure": sim.pressure(), "coordination": z,
                   "volume_fraction": sim.volume_fraction(), "bulk_modulus": c.bulk,
-                  "shear_modulus": c.shear, "bulk_modulus_affine": c.bulk_affine,
+                  "shear_modulus": c.shear, "shear_modulus_xy": c.shear_xy,
+                  "bulk_modulus_affine": c.bulk_affine,
                   "shear_modulus_affine": c.shear_affine}
 
 
