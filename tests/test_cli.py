@@ -285,12 +285,14 @@ volume_fraction = [0.7]
 def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, capsys):
     """``probe FILE.data --material linear_glass``: the data file's scene, of that preset with
     the study defaults' contact settings, probed with the settings of ``--study``; the same
-    numbers as the scene read and probed in Python. Bad options name themselves."""
+    numbers as the scene read and probed in Python. So for a dump's last frame, or the one
+    ``--frame`` names. Bad options name themselves."""
     from _packings import packing
 
     from graindem import LINEAR_GLASS, SI
-    from graindem.io.lammps_data import read_data
+    from graindem.io.lammps_data import from_dump, read_data
     from graindem.io.lammps_deck import data_file
+    from graindem.io.lammps_dump import read_dump, write_dump
     from graindem.studies.config import ContactLaw
     from graindem.studies.elastic import probe_state
 
@@ -312,15 +314,35 @@ def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, caps
     for col in ("pressure", "bulk_modulus", "shear_modulus", "coordination"):
         assert row[col] == pytest.approx(expected[col], rel=1e-12), col
     assert row["bulk_modulus"] > 0  # G of 80 frictionless spheres at fixed box may be < 0
+    dump = tmp_path / "packing.dump"
+    write_dump(base, dump)
+    base.run(10)
+    write_dump(base, dump, append=True)
+    for frame, index in ((None, -1), ("0", 0)):
+        table = tmp_path / f"dump{index}.csv"
+        assert main(["probe", str(dump), "--material", "linear_glass", "--study", str(study),
+                     "--out", str(table), *(["--frame", frame] if frame else [])]) == 0
+        row = pl.read_csv(table).row(0, named=True)
+        scene = from_dump(read_dump(dump)[index]).simulation(
+            [LINEAR_GLASS], law="linear", tangential="none", dt=c.time_step,
+            background_damping=c.background_damping,
+            max_overlap_fraction=c.max_overlap_fraction, units=SI)
+        expected = probe_state(Study.from_toml(LINEAR_RESPONSE).probe, scene)
+        for col in ("pressure", "bulk_modulus", "shear_modulus"):
+            assert row[col] == pytest.approx(expected[col], rel=1e-12), (index, col)
     capsys.readouterr()
     for options, message in (
             ([], f"--material: {path} is not a checkpoint (.npz)"),
             (["--friction", "0.5"], "--friction: sets up the scene of a LAMMPS data file"),
             (["--material", "steel"], "--material: 'steel' is not a preset"),
             (["--material", "glass", "--material", "glass"],
-             "--material: 2 given for the 1 atom types")):
+             "--material: 2 given for the 1 atom types"),
+            (["--material", "glass", "--frame", "0"], "--frame: " f"{path} is a data file"),
+            (["--frame", "0"], "--frame: sets up the scene of a LAMMPS data file")):
         assert main(["probe", str(path), *options]) == 2
         assert message in capsys.readouterr().err, options
+    assert main(["probe", str(dump), "--material", "glass", "--frame", "5"]) == 2
+    assert f"--frame: = 5 is not one of the 2 frames of {dump}" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse's own refusal, status 2
         main(["probe", str(path), "--material", "glass", "--units", "lj"])
     assert "--units: invalid choice: 'lj'" in capsys.readouterr().err

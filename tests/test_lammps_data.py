@@ -27,7 +27,8 @@ from hypothesis import strategies as st
 
 import graindem as g
 from graindem.io import lammps_deck
-from graindem.io.lammps_data import LammpsData, read_data
+from graindem.io.lammps_data import LammpsData, from_dump, read_data
+from graindem.io.lammps_dump import DumpFrame, read_dump, write_dump
 
 MATERIALS = [g.LINEAR_GLASS, g.LINEAR_GLASS.replace(stiffness=2 * g.LINEAR_GLASS.stiffness)]
 
@@ -105,6 +106,73 @@ def test_cgs_files_are_converted_to_si(tmp_path):
     assert data.angular_velocity[0] == pytest.approx([3, 0, 0], rel=1e-15)  # rad/s either way
 
 
+def test_a_dump_frame_is_a_scene_with_the_materials_masses(tmp_path):
+    """graindem's own dump (no densities) of an orthogonal moving scene: positions, radii,
+    velocities and types come back exactly, the masses are the materials', and the stress is
+    that of a scene built from the same arrays (not the running scene's own: its dashpots saw
+    the mid-step velocities, ``docs/architecture.md``)."""
+    rng = np.random.default_rng(3)
+    n = 40
+    sim = g.Simulation(radius=rng.uniform(1e-3, 2e-3, n), position=rng.uniform(0, 0.02, (n, 3)),
+                       materials=MATERIALS, material=rng.integers(0, 2, n), law="linear",
+                       dt=1e-8, box=[0.02, 0.021, 0.019], velocity=rng.normal(0, 0.01, (n, 3)),
+                       units=g.SI, max_overlap_fraction=10.0)
+    write_dump(sim, tmp_path / "scene.dump")
+    sim.run(3)
+    write_dump(sim, tmp_path / "scene.dump", append=True)
+    frames = read_dump(tmp_path / "scene.dump")
+    data = from_dump(frames[-1])
+    assert data.density is None and data.mass is None and data.types == 2
+    for name in ("radius", "position", "velocity"):
+        assert np.array_equal(getattr(data, name), getattr(sim, name)), name
+    assert np.array_equal(data.type, sim.material)
+    assert np.array_equal(data.box, sim.box)
+    options = {"law": "linear", "dt": 1e-8, "units": g.SI, "max_overlap_fraction": 10.0}
+    back = data.simulation(MATERIALS, **options)
+    same = g.Simulation(radius=sim.radius, position=sim.position, velocity=sim.velocity,
+                        material=sim.material, box=sim.box, materials=MATERIALS, **options)
+    assert np.array_equal(back.mass, sim.mass)
+    assert np.array_equal(back.stress(), same.stress())
+    assert not np.array_equal(from_dump(frames[0]).position, data.position)
+
+
+def _dump(tmp_path, columns: str, rows: list[str], bounds: str = "pp pp pp"):
+    text = ("ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n" + f"{len(rows)}\n"
+            + f"ITEM: BOX BOUNDS {bounds}\n0 1\n0 1\n0 1\nITEM: ATOMS {columns}\n"
+            + "\n".join(rows) + "\n")
+    (tmp_path / "d.dump").write_text(text)
+    return read_dump(tmp_path / "d.dump")[0]
+
+
+def test_dump_columns_lammps_writes_are_read_in_cgs_and_si(tmp_path):
+    """Unwrapped positions, diameters, masses and spins, rows out of id order."""
+    frame = _dump(tmp_path, "id type diameter mass xu yu zu omegax omegay omegaz",
+                  ["2 1 0.2 0.01 0.5 0.5 0.5 1 2 3", "1 2 0.4 0.02 1.5 0.2 0.1 0 0 0"])
+    data = from_dump(frame, units="cgs")
+    assert data.radius == pytest.approx([2e-3, 1e-3], rel=1e-15)
+    assert data.type.tolist() == [1, 0] and data.types == 2
+    assert data.position[0] == pytest.approx([0.015, 0.002, 0.001], rel=1e-15)
+    assert data.angular_velocity[1].tolist() == [1.0, 2.0, 3.0]
+    v = 4 / 3 * np.pi * np.array([2e-3, 1e-3]) ** 3
+    assert data.density == pytest.approx(np.array([0.02e-3, 0.01e-3]) / v, rel=1e-14)
+    assert np.array_equal(data.velocity, np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize(("columns", "rows", "bounds", "message"), [
+    ("id type radius x y z", ["1 1 0.1 0 0 0"], "ff ff ff", "boundary ff ff ff"),
+    ("id type x y z", ["1 1 0 0 0"], "pp pp pp", "needs the column radius"),
+    ("id type radius x y", ["1 1 0.1 0 0"], "pp pp pp", "needs the columns x y z"),
+    ("id type radius x y z", ["1 1 0.1 0 0 0", "1 1 0.1 0.5 0 0"], "pp pp pp",
+     "an atom id appears twice"),
+    ("id type radius x y z", ["1 1 -0.1 0 0 0"], "pp pp pp", "radius of row 1 is -0.1"),
+    ("id type radius x y z", ["1 0 0.1 0 0 0"], "pp pp pp", "atom types count from 1"),
+    ("id type radius x y z", ["1 1 0.1 nan 0 0"], "pp pp pp", "x y z of row 1 is not finite"),
+])
+def test_bad_dumps_are_refused_naming_what_is_wrong(tmp_path, columns, rows, bounds, message):
+    with pytest.raises(ValueError, match=f"dump frame at step 7: .*{message}"):
+        from_dump(_dump(tmp_path, columns, rows, bounds))
+
+
 HEAD = "title\n\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\n"
 ATOM = "\nAtoms # sphere\n\n1 1 0.1 1000 0.5 0.5 0.5\n"
 
@@ -149,9 +217,10 @@ def test_bad_arguments_name_the_argument(tmp_path, written):
                     reason="LAMMPS (lmp) is not installed")
 def test_a_packing_lammps_ran_and_wrote_is_lammps_state_in_graindem(tmp_path):
     """A frictionless packing, set moving, runs 200 steps in LAMMPS (``gran/hooke``), which
-    writes its state with ``write_data``. Read back, it has LAMMPS's pressure and contact
-    count, and graindem's own 200 steps from the same start end at the same positions (to the
-    round-off the two codes' trajectories share, ``tests/test_lammps_agreement.py``)."""
+    writes its state with ``write_data`` and ``write_dump``. Read back, it has LAMMPS's
+    pressure and contact count (and the dump the data file's scene, to the bit), and
+    graindem's own 200 steps from the same start end at the same positions (to the round-off
+    the two codes' trajectories share, ``tests/test_lammps_agreement.py``)."""
     base = packing(200, 5, fraction_max=0.72)
     rng = np.random.default_rng(1)
     undamped = g.LINEAR_GLASS.replace(damping=0.0, tangential_stiffness=0.0,
@@ -161,12 +230,18 @@ def test_a_packing_lammps_ran_and_wrote_is_lammps_state_in_graindem(tmp_path):
                        velocity=rng.normal(0, 1e-3, (base.n, 3)), materials=[undamped],
                        **options)
     deck = lammps_deck.write_deck(sim, tmp_path, steps=200)
-    deck.input.write_text(deck.input.read_text() + "write_data final.data\n")
+    deck.input.write_text(deck.input.read_text() + "write_data final.data\n"
+                          "write_dump all custom final.dump id type radius x y z vx vy vz "
+                          "modify format float %.17g\n")
     last = lammps_deck.run(deck, timeout=120).timed.rows[-1]
     assert last.step == 200
     read = read_data(tmp_path / "final.data").simulation([undamped], **options)
     assert abs(read.pressure() - last.pressure) <= 1e-10 * last.pressure
     assert len(read.contacts()["overlap"]) == last.contacts
+    dumped = from_dump(read_dump(tmp_path / "final.dump")[-1]).simulation([undamped], **options)
+    for name in ("radius", "position", "velocity"):
+        assert np.array_equal(getattr(dumped, name), getattr(read, name)), name
+    assert np.array_equal(dumped.stress(), read.stress())
     sim.run(200)
     wrapped = (read.position - sim.position) @ np.linalg.inv(sim.box).T
     wrapped = (wrapped - np.round(wrapped)) @ sim.box.T  # LAMMPS wraps into its box
@@ -257,3 +332,36 @@ def test_a_liggghts_data_file_is_read(tmp_path):
     assert np.array_equal(data.type, [0, 1]) and data.types == 2
     assert np.array_equal(data.position, [[0.005, 0.005, 0.005], [0.002, 0.003, 0.004]])
     assert np.array_equal(data.velocity, [[0.1, 0.0, -0.2]] * 2)
+
+
+_DUMP_COLUMNS = ("id", "type", "radius", "diameter", "x", "y", "z", "xu", "yu", "zu", "vx", "vy",
+                 "vz", "omegax", "omegay", "omegaz", "density", "mass")
+
+
+@settings(max_examples=int(os.environ.get("GRAINDEM_FUZZ_EXAMPLES", "200")), deadline=None,
+          database=None, derandomize=os.environ.get("GRAINDEM_FUZZ_RANDOM") is None)
+@given(columns=st.sets(st.sampled_from(_DUMP_COLUMNS), min_size=1),
+       values=st.lists(st.sampled_from([0.0, -1.0, 1.0, 2.5, 1e-3, 1e300, float("nan"),
+                                        float("inf"), 3.0]), min_size=1, max_size=40),
+       boundary=st.sampled_from([("pp", "pp", "pp"), ("pp", "ff", "pp")]))
+def test_any_dump_frame_is_read_or_refused_by_name_never_otherwise(columns, values, boundary):
+    """Any set of columns with any values: ``from_dump`` returns a scene of positive radii,
+    types in range and finite values, or raises ``ValueError`` naming the frame."""
+    n = 3
+    atoms = {c: np.array([values[(k * 7 + j) % len(values)] for j in range(n)])
+             for k, c in enumerate(sorted(columns))}
+    for c in ("id", "type"):
+        if c in atoms:
+            atoms[c] = np.clip(np.nan_to_num(atoms[c]), -9, 9).astype(np.int64)
+    frame = DumpFrame(timestep=5, boundary=boundary, box=np.diag([1.0, 2.0, 3.0]),
+                      origin=np.zeros(3), triclinic=False, atoms=atoms)
+    try:
+        data = from_dump(frame)
+    except ValueError as e:
+        assert str(e).startswith("dump frame at step 5: ")
+        return
+    assert np.all(data.radius > 0) and np.all(np.isfinite(data.radius))
+    assert np.all((data.type >= 0) & (data.type < data.types))
+    assert data.density is None or np.all(data.density > 0)
+    for name in ("position", "velocity", "angular_velocity"):
+        assert np.all(np.isfinite(getattr(data, name))), name

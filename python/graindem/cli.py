@@ -220,7 +220,7 @@ def _probe(args: argparse.Namespace) -> int:
     if args.material:
         sim, metadata, source = _data_scene(args), None, "data_file"
     else:
-        for option in ("law", "friction", "units", "dt"):
+        for option in ("law", "friction", "units", "dt", "frame"):
             if getattr(args, option) is not None:
                 raise ValueError(f"--{option}: sets up the scene of a LAMMPS data file; give "
                                  "--material with it (a checkpoint holds its own scene)")
@@ -253,16 +253,37 @@ def _checkpoint(args: argparse.Namespace):
                          f"({e.strerror or e})") from None
 
 
+def _lammps_scene(path: Path, units: str, frame: int | None):
+    """A LAMMPS data file (:func:`graindem.io.lammps_data.read_data`), or frame ``frame`` of a
+    text dump (the last by default, :func:`graindem.io.lammps_data.from_dump`): a file whose
+    first line is ``ITEM: TIMESTEP``."""
+    from graindem.io.lammps_data import from_dump, read_data
+    from graindem.io.lammps_dump import read_dump
+
+    try:
+        with open(path, "rb") as f:
+            dump = f.readline().startswith(b"ITEM: TIMESTEP")
+    except OSError as e:
+        raise ValueError(f"STATE: {path} cannot be read ({e.strerror or e})") from None
+    if not dump:
+        if frame is not None:
+            raise ValueError(f"--frame: {path} is a data file, not a dump")
+        return read_data(path, units=units)
+    frames = read_dump(path)
+    k = -1 if frame is None else frame
+    if not -len(frames) <= k < len(frames):
+        raise ValueError(f"--frame: = {k} is not one of the {len(frames)} frames of {path}")
+    return from_dump(frames[k], units=units)
+
+
 def _data_scene(args: argparse.Namespace):
-    """The scene of a LAMMPS data file (:func:`graindem.io.lammps_data.read_data`), atom type
+    """The scene of a LAMMPS data file or dump (:func:`_lammps_scene`), atom type
     k + 1 of the k-th ``--material`` (one name: every type), ``--friction`` in place of the
     presets' own, the contact settings of a study by default (:class:`ContactLaw`) with
     ``--law``: tangential springs 'linear' for the linear law and 'mindlin' for Hertz when
     there is friction."""
-    from graindem.io.lammps_data import read_data
-
     law = args.law or "linear"
-    data = read_data(args.checkpoint, units=args.units or "si")
+    data = _lammps_scene(Path(args.checkpoint), args.units or "si", args.frame)
     names = args.material * data.types if len(args.material) == 1 else args.material
     for name in names:
         if name not in PRESETS:
@@ -426,7 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "or with --material the packing of a LAMMPS data file.")
     p.add_argument("checkpoint", metavar="STATE",
                    help="a checkpoint of `graindem prepare` (.npz), or with --material a LAMMPS "
-                        "or LIGGGHTS data file (write_data, atom_style sphere or granular)")
+                        "or LIGGGHTS data file (write_data, atom_style sphere or granular) or "
+                        "text dump (dump custom)")
     p.add_argument("--material", action="append", metavar="NAME",
                    help="the preset of each atom type of a LAMMPS data file, in type order "
                         f"(once for all types): {', '.join(PRESETS)}")
@@ -436,6 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="μ of every material of a data file's scene (default the presets')")
     p.add_argument("--units", choices=("si", "cgs"),
                    help="the LAMMPS units of the data file (default si)")
+    p.add_argument("--frame", type=int, metavar="K",
+                   help="the frame of a LAMMPS dump to probe (default the last)")
     p.add_argument("--dt", type=float, metavar="S",
                    help="time step of a data file's scene [s] (default a study's, 1e-8)")
     p.add_argument("--study", metavar="FILE.toml",

@@ -1,4 +1,4 @@
-"""LAMMPS (and LIGGGHTS) data files of sphere packings, read into a graindem scene.
+"""LAMMPS (and LIGGGHTS) data files and dumps of sphere packings, read into a graindem scene.
 
 A packing prepared in LAMMPS (``atom_style sphere``, saved by ``write_data``) is measured in
 graindem by reading its data file and giving each atom type a :class:`graindem.Material`:
@@ -30,6 +30,13 @@ other topology, another atom style, and units other than ``si`` and ``cgs`` (the
 say which ``units`` command wrote it; :func:`read_data` takes it as an argument). The tangential
 springs are not in a data file, so every contact starts with ξ = 0, as in LAMMPS after
 ``read_data``.
+
+A frame of a text dump (``dump custom``, read by :func:`graindem.io.lammps_dump.read_dump`)
+serves as well, through :func:`from_dump`: it needs a periodic box and the columns
+``x y z`` (or ``xu yu zu``) and ``radius`` (or ``diameter``); ``id``, ``type``,
+``vx vy vz``, ``omegax omegay omegaz`` and ``density`` (or ``mass``) are read when present.
+A dump without densities or masses leaves them to the materials (:attr:`LammpsData.density`
+is None).
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graindem.io.lammps_dump import DumpFrame
 from graindem.portable import sphere_volumes
 
 UNITS = {"si": (1.0, 1.0), "cgs": (1e-2, 1e-3)}
@@ -73,7 +81,7 @@ class LammpsData:
     Attributes:
         box: (3, 3) box matrix h [m], columns a, b, c.
         radius: (n,) radii [m] (half the diameters).
-        density: (n,) densities [kg/m³].
+        density: (n,) densities [kg/m³], or None (a dump without them): the materials'.
         type: (n,) atom types − 1: graindem material ids.
         position: (n, 3) centres relative to the box origin [m].
         velocity: (n, 3) [m/s].
@@ -83,7 +91,7 @@ class LammpsData:
 
     box: np.ndarray
     radius: np.ndarray
-    density: np.ndarray
+    density: np.ndarray | None
     type: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
@@ -91,15 +99,16 @@ class LammpsData:
     types: int
 
     @property
-    def mass(self) -> np.ndarray:
-        """ρ (4/3)π r³ [kg]."""
-        return self.density * sphere_volumes(self.radius)
+    def mass(self) -> np.ndarray | None:
+        """ρ (4/3)π r³ [kg], or None without densities."""
+        return None if self.density is None else self.density * sphere_volumes(self.radius)
 
     def simulation(self, materials: Sequence, **options):
         """A periodic :class:`graindem.Simulation` of these particles, atom type k + 1 of
         material ``materials[k]``; ``options`` are the Simulation's others (``law``, ``dt``,
-        ``tangential``, ``threads``, ...). The masses are the file's, not the materials'
-        densities; the units of the Simulation are SI unless ``options`` say otherwise."""
+        ``tangential``, ``threads``, ...). The masses are the file's where it has them, else
+        the materials' densities; the units of the Simulation are SI unless ``options`` say
+        otherwise."""
         from graindem import SI, Simulation
 
         materials = list(materials)
@@ -166,6 +175,71 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
                       type=(kind - 1).astype(np.int64),
                       position=(rows[:, 4:7] - origin) * length, velocity=velocity,
                       angular_velocity=spin, types=types)
+
+
+def from_dump(frame: DumpFrame, *, units: str = "si") -> LammpsData:
+    """The scene of one frame of a LAMMPS text dump written in ``units`` (module doc)."""
+    if units not in UNITS:
+        raise ValueError(f"units: = {units!r}; graindem reads dumps in "
+                         f"{' or '.join(map(repr, UNITS))} units")
+    where = f"dump frame at step {frame.timestep}"
+    if any(b != "pp" for b in frame.boundary):
+        raise ValueError(f"{where}: boundary {' '.join(frame.boundary)}: graindem reads "
+                         "periodic boxes (pp pp pp)")
+    atoms = frame.atoms
+    n = len(next(iter(atoms.values()))) if atoms else 0
+    if n == 0:
+        raise ValueError(f"{where}: holds no atoms")
+    order = np.argsort(atoms["id"], kind="stable") if "id" in atoms else np.arange(n)
+    if "id" in atoms and len(np.unique(atoms["id"])) != n:
+        raise ValueError(f"{where}: an atom id appears twice")
+
+    def columns(*names: str) -> np.ndarray | None:
+        if not all(c in atoms for c in names):
+            return None
+        values = np.column_stack([atoms[c] for c in names])[order]
+        bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+        if len(bad):
+            raise ValueError(f"{where}: {' '.join(names)} of row {order[bad[0]] + 1} is not "
+                             "finite")
+        return values
+
+    def positive(name: str, values: np.ndarray) -> np.ndarray:
+        bad = np.flatnonzero(~(values > 0))
+        if len(bad):
+            raise ValueError(f"{where}: {name} of row {order[bad[0]] + 1} is "
+                             f"{values[bad[0]]:g}; it must be > 0")
+        return values
+
+    length, mass_unit = UNITS[units]
+    position = columns("x", "y", "z")
+    position = columns("xu", "yu", "zu") if position is None else position
+    if position is None:
+        raise ValueError(f"{where}: needs the columns x y z (or xu yu zu)")
+    radius = columns("radius")
+    radius = radius if radius is not None else \
+        (None if (d := columns("diameter")) is None else 0.5 * d)
+    if radius is None:
+        raise ValueError(f"{where}: needs the column radius (or diameter)")
+    radius = positive("radius", radius[:, 0]) * length
+    kind = columns("type")
+    kind = np.zeros(n, dtype=np.int64) if kind is None else kind[:, 0].astype(np.int64) - 1
+    if np.any(kind < 0):
+        raise ValueError(f"{where}: atom types count from 1")
+    density = columns("density")
+    if density is not None:
+        density = positive("density", density[:, 0]) * (mass_unit / length**3)
+    elif (mass := columns("mass")) is not None:
+        with np.errstate(over="ignore", under="ignore"):
+            density = positive("mass", mass[:, 0]) * mass_unit / sphere_volumes(radius)
+        positive("density (mass over volume)", np.where(np.isfinite(density), density, 0.0))
+    velocity = columns("vx", "vy", "vz")
+    spin = columns("omegax", "omegay", "omegaz")
+    return LammpsData(box=frame.box * length, radius=radius, density=density, type=kind,
+                      position=(position - frame.origin) * length,
+                      velocity=np.zeros((n, 3)) if velocity is None else velocity * length,
+                      angular_velocity=np.zeros((n, 3)) if spin is None else spin,
+                      types=int(kind.max()) + 1)
 
 
 def _split(path: Path, text: str) -> tuple[list[str], dict[str, tuple[str, list[str]]]]:
