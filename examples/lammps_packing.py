@@ -1,12 +1,14 @@
-"""The moduli of a packing prepared in LAMMPS: its data file read into graindem, brought to rest
-by FIRE, and its bulk and shear moduli taken by linear response.
+"""The moduli of a packing prepared in LAMMPS: its data file (or dump) read into graindem,
+brought to rest by FIRE, and its bulk and shear moduli taken by linear response.
 
     python examples/lammps_packing.py                       # LAMMPS prepares the packing here
     python examples/lammps_packing.py packing.data --units cgs
+    python examples/lammps_packing.py run.dump             # its last frame
 
 With a data file (``write_data`` of ``atom_style sphere``, frictionless: the springs are not in
-a data file), every atom type is the linear-law glass of Table 5.1 (k = 1e8 N/m; edit
-``MATERIAL`` for another). Without one, LAMMPS (``lmp``, installed from the Debian package
+a data file) or a text dump (its last frame, masses from the material unless it has them),
+every atom type is the linear-law glass of Table 5.1 (k = 1e8 N/m; edit ``MATERIAL`` for
+another). Without one, LAMMPS (``lmp``, installed from the Debian package
 ``lammps``) prepares one itself: ``--cells``³ spheres on a simple cubic lattice at ν = 0.3 in a
 periodic cube, each of radius 1 or 1.4 mm at random (``set type/fraction``), displaced at random
 by up to 0.05 mm and set moving at ~0.1 m/s, compressed by ``fix deform`` to ``--fraction`` in
@@ -33,7 +35,7 @@ import polars as pl
 
 import graindem as g
 from graindem.io import lammps_deck
-from graindem.io.lammps_data import UNITS, read_data
+from graindem.io.lammps_data import UNITS, read_scene
 from graindem.protocols.fire import minimize
 from graindem.protocols.linear_response import elastic_tensor
 
@@ -91,7 +93,7 @@ def lammps_prepare(folder: Path, cells: int, fraction: float, seed: int
 
 def measure(path: Path, units: str, lammps: lammps_deck.ThermoRow | None) -> dict[str, float]:
     """Reads the packing, prints it beside LAMMPS's row, relaxes it and returns its moduli."""
-    data = read_data(path, units=units)
+    data = read_scene(path, units=units)
     sim = data.simulation([MATERIAL] * data.types, law="linear", dt=TIME_STEP, units=g.SI)
     contacts = len(sim.contacts()["overlap"])
     print(f"read {path}: N = {sim.n}, {data.types} atom types, ν = {sim.volume_fraction():.4f}")
@@ -119,7 +121,7 @@ def measure(path: Path, units: str, lammps: lammps_deck.ThermoRow | None) -> dic
 def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", nargs="?", type=Path,
-                        help="a LAMMPS data file (default: LAMMPS prepares one)")
+                        help="a LAMMPS data file or dump (default: LAMMPS prepares one)")
     parser.add_argument("--units", choices=sorted(UNITS), default="si",
                         help="the LAMMPS units the data file is in")
     parser.add_argument("--cells", type=int, default=8,

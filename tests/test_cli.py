@@ -337,12 +337,12 @@ def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, caps
             (["--material", "steel"], "--material: 'steel' is not a preset"),
             (["--material", "glass", "--material", "glass"],
              "--material: 2 given for the 1 atom types"),
-            (["--material", "glass", "--frame", "0"], "--frame: " f"{path} is a data file"),
+            (["--material", "glass", "--frame", "0"], f"frame: {path} is a data file"),
             (["--frame", "0"], "--frame: sets up the scene of a LAMMPS data file")):
         assert main(["probe", str(path), *options]) == 2
         assert message in capsys.readouterr().err, options
     assert main(["probe", str(dump), "--material", "glass", "--frame", "5"]) == 2
-    assert f"--frame: = 5 is not one of the 2 frames of {dump}" in capsys.readouterr().err
+    assert f"frame: = 5 is not one of the 2 frames of {dump}" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse's own refusal, status 2
         main(["probe", str(path), "--material", "glass", "--units", "lj"])
     assert "--units: invalid choice: 'lj'" in capsys.readouterr().err

@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 
 import graindem as g
 from graindem.io import lammps_deck
-from graindem.io.lammps_data import LammpsData, from_dump, read_data
+from graindem.io.lammps_data import LammpsData, from_dump, read_data, read_scene
 from graindem.io.lammps_dump import DumpFrame, read_dump, write_dump
 
 MATERIALS = [g.LINEAR_GLASS, g.LINEAR_GLASS.replace(stiffness=2 * g.LINEAR_GLASS.stiffness)]
@@ -134,6 +134,26 @@ def test_a_dump_frame_is_a_scene_with_the_materials_masses(tmp_path):
     assert np.array_equal(back.mass, sim.mass)
     assert np.array_equal(back.stress(), same.stress())
     assert not np.array_equal(from_dump(frames[0]).position, data.position)
+
+
+def test_read_scene_takes_a_data_file_or_a_dump_frame(tmp_path, written):
+    sim, text = written
+    (tmp_path / "scene.data").write_text(text)
+    assert np.array_equal(read_scene(tmp_path / "scene.data").position, sim.position)
+    write_dump(sim, tmp_path / "scene.dump")
+    sim.run(2)
+    write_dump(sim, tmp_path / "scene.dump", append=True)
+    frames = read_dump(tmp_path / "scene.dump")
+    for k in (0, 1, -1):
+        assert np.array_equal(read_scene(tmp_path / "scene.dump", frame=k).velocity,
+                              from_dump(frames[k]).velocity)
+    assert np.array_equal(read_scene(tmp_path / "scene.dump").radius, sim.radius)
+    for path, frame, message in ((tmp_path / "scene.data", 0, "is a data file, not a dump"),
+                                 (tmp_path / "scene.dump", 2, "= 2 is not one of the 2 frames"),
+                                 (tmp_path / "scene.dump", True, "= True is not one of"),
+                                 (tmp_path / "none.data", None, "none.data: cannot be read")):
+        with pytest.raises(ValueError, match=message):
+            read_scene(path, frame=frame)
 
 
 def _dump(tmp_path, columns: str, rows: list[str], bounds: str = "pp pp pp"):

@@ -253,37 +253,17 @@ def _checkpoint(args: argparse.Namespace):
                          f"({e.strerror or e})") from None
 
 
-def _lammps_scene(path: Path, units: str, frame: int | None):
-    """A LAMMPS data file (:func:`graindem.io.lammps_data.read_data`), or frame ``frame`` of a
-    text dump (the last by default, :func:`graindem.io.lammps_data.from_dump`): a file whose
-    first line is ``ITEM: TIMESTEP``."""
-    from graindem.io.lammps_data import from_dump, read_data
-    from graindem.io.lammps_dump import read_dump
-
-    try:
-        with open(path, "rb") as f:
-            dump = f.readline().startswith(b"ITEM: TIMESTEP")
-    except OSError as e:
-        raise ValueError(f"STATE: {path} cannot be read ({e.strerror or e})") from None
-    if not dump:
-        if frame is not None:
-            raise ValueError(f"--frame: {path} is a data file, not a dump")
-        return read_data(path, units=units)
-    frames = read_dump(path)
-    k = -1 if frame is None else frame
-    if not -len(frames) <= k < len(frames):
-        raise ValueError(f"--frame: = {k} is not one of the {len(frames)} frames of {path}")
-    return from_dump(frames[k], units=units)
-
-
 def _data_scene(args: argparse.Namespace):
-    """The scene of a LAMMPS data file or dump (:func:`_lammps_scene`), atom type
+    """The scene of a LAMMPS data file or dump
+    (:func:`graindem.io.lammps_data.read_scene`), atom type
     k + 1 of the k-th ``--material`` (one name: every type), ``--friction`` in place of the
     presets' own, the contact settings of a study by default (:class:`ContactLaw`) with
     ``--law``: tangential springs 'linear' for the linear law and 'mindlin' for Hertz when
     there is friction."""
     law = args.law or "linear"
-    data = _lammps_scene(Path(args.checkpoint), args.units or "si", args.frame)
+    from graindem.io.lammps_data import read_scene
+
+    data = read_scene(args.checkpoint, units=args.units or "si", frame=args.frame)
     names = args.material * data.types if len(args.material) == 1 else args.material
     for name in names:
         if name not in PRESETS:

@@ -5,7 +5,8 @@
   the run continues bit for bit (format: ``docs/checkpoint-format.md``);
 - :mod:`graindem.io.lammps_dump`: particle snapshots for OVITO and ParaView;
 - :mod:`graindem.io.lammps_deck`: the same scene as a LAMMPS data file and input deck;
-- :mod:`graindem.io.lammps_data`: a packing LAMMPS wrote (``write_data``) as a graindem scene.
+- :mod:`graindem.io.lammps_data`: a packing LAMMPS wrote (``write_data`` or a dump) as a
+  graindem scene.
 """
 
 from graindem.io.atomic import (
@@ -23,7 +24,7 @@ from graindem.io.checkpoint import (
     read_checkpoint,
     save_checkpoint,
 )
-from graindem.io.lammps_data import LammpsData, read_data
+from graindem.io.lammps_data import LammpsData, from_dump, read_data, read_scene
 from graindem.io.lammps_dump import DumpFrame, format_frame, read_dump, write_dump
 
 __all__ = [
@@ -33,10 +34,12 @@ __all__ = [
     "LammpsData",
     "atomic_write",
     "format_frame",
+    "from_dump",
     "load_checkpoint",
     "read_checkpoint",
     "read_data",
     "read_dump",
+    "read_scene",
     "remove_stale_temporaries",
     "save_checkpoint",
     "stale_temporaries",

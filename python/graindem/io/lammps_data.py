@@ -32,9 +32,10 @@ springs are not in a data file, so every contact starts with ξ = 0, as in LAMMP
 ``read_data``.
 
 A frame of a text dump (``dump custom``, read by :func:`graindem.io.lammps_dump.read_dump`)
-serves as well, through :func:`from_dump`: it needs a periodic box and the columns
-``x y z`` (or ``xu yu zu``) and ``radius`` (or ``diameter``); ``id``, ``type``,
-``vx vy vz``, ``omegax omegay omegaz`` and ``density`` (or ``mass``) are read when present.
+serves as well, through :func:`from_dump` (:func:`read_scene` takes either file): it needs a
+periodic box and the columns ``x y z`` (or ``xu yu zu``) and ``radius`` (or ``diameter``);
+``id``, ``type``, ``vx vy vz``, ``omegax omegay omegaz`` and ``density`` (or ``mass``) are
+read when present.
 A dump without densities or masses leaves them to the materials (:attr:`LammpsData.density`
 is None).
 """
@@ -50,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graindem.io.lammps_dump import DumpFrame
+from graindem.io.lammps_dump import DumpFrame, read_dump
 from graindem.portable import sphere_volumes
 
 UNITS = {"si": (1.0, 1.0), "cgs": (1e-2, 1e-3)}
@@ -175,6 +176,28 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
                       type=(kind - 1).astype(np.int64),
                       position=(rows[:, 4:7] - origin) * length, velocity=velocity,
                       angular_velocity=spin, types=types)
+
+
+def read_scene(path: str | os.PathLike, *, units: str = "si",
+               frame: int | None = None) -> LammpsData:
+    """A LAMMPS data file (:func:`read_data`), or frame ``frame`` of a text dump (the last by
+    default, :func:`from_dump`): a file whose first line is ``ITEM: TIMESTEP``. ``frame`` is
+    refused for a data file, which holds one state."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            dump = f.readline().startswith(b"ITEM: TIMESTEP")
+    except OSError as e:
+        raise ValueError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if not dump:
+        if frame is not None:
+            raise ValueError(f"frame: {path} is a data file, not a dump")
+        return read_data(path, units=units)
+    frames = read_dump(path)
+    k = -1 if frame is None else frame
+    if isinstance(k, bool) or not isinstance(k, int) or not -len(frames) <= k < len(frames):
+        raise ValueError(f"frame: = {k!r} is not one of the {len(frames)} frames of {path}")
+    return from_dump(frames[k], units=units)
 
 
 def from_dump(frame: DumpFrame, *, units: str = "si") -> LammpsData:
