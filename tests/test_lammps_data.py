@@ -141,6 +141,8 @@ def test_read_scene_takes_a_data_file_or_a_dump_frame(tmp_path, written):
     (tmp_path / "scene.data").write_text(text)
     assert np.array_equal(read_scene(tmp_path / "scene.data").position, sim.position)
     write_dump(sim, tmp_path / "scene.dump")
+    first = read_scene(tmp_path / "scene.dump")  # a triclinic box, written and read exactly
+    assert np.array_equal(first.box, sim.box) and np.array_equal(first.position, sim.position)
     sim.run(2)
     write_dump(sim, tmp_path / "scene.dump", append=True)
     frames = read_dump(tmp_path / "scene.dump")
