@@ -307,9 +307,10 @@ def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, caps
     row = pl.read_csv(table).row(0, named=True)
     assert row["data_file"] == str(path) and row["relaxed"]
     c = ContactLaw()
-    sim = read_data(path).simulation([LINEAR_GLASS], law="linear", tangential="none",
-                                     dt=c.time_step, background_damping=c.background_damping,
-                                     max_overlap_fraction=c.max_overlap_fraction, units=SI)
+    options = {"law": "linear", "tangential": "none", "dt": c.time_step,
+               "background_damping": c.background_damping,
+               "max_overlap_fraction": c.max_overlap_fraction, "units": SI}
+    sim = read_data(path).simulation([LINEAR_GLASS], **options)
     expected = probe_state(Study.from_toml(LINEAR_RESPONSE).probe, sim)
     for col in ("pressure", "bulk_modulus", "shear_modulus", "coordination"):
         assert row[col] == pytest.approx(expected[col], rel=1e-12), col
@@ -323,10 +324,7 @@ def test_probe_measures_a_lammps_data_file_as_the_python_api_does(tmp_path, caps
         assert main(["probe", str(dump), "--material", "linear_glass", "--study", str(study),
                      "--out", str(table), *(["--frame", frame] if frame else [])]) == 0
         row = pl.read_csv(table).row(0, named=True)
-        scene = from_dump(read_dump(dump)[index]).simulation(
-            [LINEAR_GLASS], law="linear", tangential="none", dt=c.time_step,
-            background_damping=c.background_damping,
-            max_overlap_fraction=c.max_overlap_fraction, units=SI)
+        scene = from_dump(read_dump(dump)[index]).simulation([LINEAR_GLASS], **options)
         expected = probe_state(Study.from_toml(LINEAR_RESPONSE).probe, scene)
         for col in ("pressure", "bulk_modulus", "shear_modulus"):
             assert row[col] == pytest.approx(expected[col], rel=1e-12), (index, col)

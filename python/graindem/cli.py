@@ -79,18 +79,14 @@ def _study(args: argparse.Namespace) -> int:
         now = sweep.progress()
         print(f"{study.name}: {now.stages_done} of {now.stages} stages done, "
               f"{now.samples_stored} of {now.samples} samples stored in {out}")
-        timing = sweep.timing()
-        if timing.preparations or timing.states:
-            print(timing_line(timing))
+        _print_timing(sweep, None, sys.stdout)
         return 0
     n, done = len(sweep.samples), len(sweep.finished())
     print(f"{study.name}: {n} samples of N = {study.packing.particles} "
           f"({done} already stored in {out}); sample function "
           f"{function_name(sweep.sample_function)}", file=sys.stderr)
-    timing = sweep.timing()
-    if timing.preparations or timing.states:
-        workers = None if args.scheduler else worker_count(args.workers, len(sweep.pending()))
-        print(timing_line(timing, workers), file=sys.stderr)
+    _print_timing(sweep, None if args.scheduler else
+                  worker_count(args.workers, len(sweep.pending())), sys.stderr)
     try:
         result = sweep.run(workers=args.workers, scheduler=args.scheduler,
                            progress=not args.no_progress)
@@ -103,6 +99,13 @@ def _study(args: argparse.Namespace) -> int:
     print(f"computed {result.computed}, reused {result.reused}; {result.table.height} rows → "
           f"{result.table_path}, {result.csv_path}")
     return 0
+
+
+def _print_timing(sweep: Sweep, workers: int | None, file) -> None:
+    """The :func:`timing_line` of ``sweep``, once some stage is timed."""
+    timing = sweep.timing()
+    if timing.preparations or timing.states:
+        print(timing_line(timing, workers), file=file)
 
 
 def timing_line(timing: SweepTiming, workers: int | None = None) -> str:

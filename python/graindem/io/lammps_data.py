@@ -130,9 +130,7 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
     """Reads a LAMMPS data file of ``atom_style sphere`` (or LIGGGHTS ``granular``) written in
     ``units`` (``'si'`` or ``'cgs'``); see the module doc for what is read and what is
     refused."""
-    if units not in UNITS:
-        raise ValueError(f"units: = {units!r}; graindem reads data files in "
-                         f"{' or '.join(map(repr, UNITS))} units")
+    length, mass = _unit_sizes(units)
     path = Path(path)
     try:
         text = path.read_text()
@@ -151,8 +149,9 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
     order = np.argsort(ids, kind="stable")
     rows = rows[order]
     kind = rows[:, 1]
-    if np.any(kind != np.round(kind)) or np.any((kind < 1) | (kind > types)):
-        bad = int(np.flatnonzero((kind != np.round(kind)) | (kind < 1) | (kind > types))[0])
+    wrong = np.flatnonzero((kind != np.round(kind)) | (kind < 1) | (kind > types))
+    if len(wrong):
+        bad = wrong[0]
         raise ValueError(f"{path}: Atoms: atom {int(rows[bad, 0])} has type {kind[bad]:g}, "
                          f"not one of 1..{types}")
     for column, name in ((2, "diameter"), (3, "density")):
@@ -160,7 +159,6 @@ def read_data(path: str | os.PathLike, *, units: str = "si") -> LammpsData:
         if len(bad):
             raise ValueError(f"{path}: Atoms: atom {int(rows[bad[0], 0])} has {name} "
                              f"{rows[bad[0], column]:g}; it must be > 0")
-    length, mass = UNITS[units]
     diameter = rows[:, 2] * length
     density = rows[:, 3] * (mass / length**3)
     velocity = np.zeros((n, 3))
@@ -202,9 +200,7 @@ def read_scene(path: str | os.PathLike, *, units: str = "si",
 
 def from_dump(frame: DumpFrame, *, units: str = "si") -> LammpsData:
     """The scene of one frame of a LAMMPS text dump written in ``units`` (module doc)."""
-    if units not in UNITS:
-        raise ValueError(f"units: = {units!r}; graindem reads dumps in "
-                         f"{' or '.join(map(repr, UNITS))} units")
+    length, mass_unit = _unit_sizes(units)
     where = f"dump frame at step {frame.timestep}"
     if any(b != "pp" for b in frame.boundary):
         raise ValueError(f"{where}: boundary {' '.join(frame.boundary)}: graindem reads "
@@ -234,14 +230,13 @@ def from_dump(frame: DumpFrame, *, units: str = "si") -> LammpsData:
                              f"{values[bad[0]]:g}; it must be > 0")
         return values
 
-    length, mass_unit = UNITS[units]
     position = columns("x", "y", "z")
     position = columns("xu", "yu", "zu") if position is None else position
     if position is None:
         raise ValueError(f"{where}: needs the columns x y z (or xu yu zu)")
     radius = columns("radius")
-    radius = radius if radius is not None else \
-        (None if (d := columns("diameter")) is None else 0.5 * d)
+    if radius is None and (diameter := columns("diameter")) is not None:
+        radius = 0.5 * diameter
     if radius is None:
         raise ValueError(f"{where}: needs the column radius (or diameter)")
     radius = positive("radius", radius[:, 0]) * length
@@ -263,6 +258,14 @@ def from_dump(frame: DumpFrame, *, units: str = "si") -> LammpsData:
                       velocity=np.zeros((n, 3)) if velocity is None else velocity * length,
                       angular_velocity=np.zeros((n, 3)) if spin is None else spin,
                       types=int(kind.max()) + 1)
+
+
+def _unit_sizes(units: str) -> tuple[float, float]:
+    """The SI sizes of the length and mass units of the LAMMPS ``units`` style (:data:`UNITS`)."""
+    if units not in UNITS:
+        raise ValueError(f"units: = {units!r}; graindem reads LAMMPS files in "
+                         f"{' or '.join(map(repr, UNITS))} units")
+    return UNITS[units]
 
 
 def _split(path: Path, text: str) -> tuple[list[str], dict[str, tuple[str, list[str]]]]:
